@@ -1,0 +1,43 @@
+# Helpers every CMakeLists.txt in the tree uses (COLMAP CMakeHelper style):
+#   geoloc_add_library(NAME name SRCS ... [PUBLIC_LINK_LIBS ...] [PRIVATE_LINK_LIBS ...])
+#     -> static library geoloc_<name>, alias geoloc::<name>, include root = repo root.
+#   geoloc_add_executable(NAME name SRCS ... [LINK_LIBS ...])
+#   geoloc_add_test(NAME module/name SRCS ... [LINK_LIBS ...] [LABELS ...] [ENVIRONMENT ...])
+#     -> gtest binary registered with CTest under the name module/name.
+
+function(geoloc_add_library)
+  cmake_parse_arguments(ARG "" "NAME" "SRCS;PUBLIC_LINK_LIBS;PRIVATE_LINK_LIBS" ${ARGN})
+  add_library(geoloc_${ARG_NAME} STATIC ${ARG_SRCS})
+  add_library(geoloc::${ARG_NAME} ALIAS geoloc_${ARG_NAME})
+  target_include_directories(geoloc_${ARG_NAME} PUBLIC ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
+  target_link_libraries(geoloc_${ARG_NAME} PUBLIC ${ARG_PUBLIC_LINK_LIBS} PRIVATE ${ARG_PRIVATE_LINK_LIBS})
+  target_compile_options(geoloc_${ARG_NAME} PRIVATE -Wall -Wextra -Wno-unused-parameter)
+endfunction()
+
+function(geoloc_add_executable)
+  cmake_parse_arguments(ARG "" "NAME" "SRCS;LINK_LIBS" ${ARGN})
+  add_executable(${ARG_NAME} ${ARG_SRCS})
+  target_include_directories(${ARG_NAME} PRIVATE ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
+  target_link_libraries(${ARG_NAME} PRIVATE ${ARG_LINK_LIBS})
+  target_compile_options(${ARG_NAME} PRIVATE -Wall -Wextra -Wno-unused-parameter)
+  set_target_properties(${ARG_NAME} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+endfunction()
+
+function(geoloc_add_test)
+  if(NOT GEOLOC_BUILD_TESTS)
+    return()
+  endif()
+  cmake_parse_arguments(ARG "" "NAME" "SRCS;LINK_LIBS;LABELS;ENVIRONMENT" ${ARGN})
+  string(REPLACE "/" "_" target "test_${ARG_NAME}")
+  add_executable(${target} ${ARG_SRCS})
+  target_include_directories(${target} PRIVATE ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
+  target_link_libraries(${target} PRIVATE ${ARG_LINK_LIBS} GTest::gmock GTest::gtest_main)
+  set_target_properties(${target} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
+  add_test(NAME ${ARG_NAME} COMMAND ${target})
+  set(labels ${ARG_LABELS})
+  if(NOT labels)
+    set(labels unit)
+  endif()
+  set_tests_properties(${ARG_NAME} PROPERTIES LABELS "${labels}" TIMEOUT 600
+    ENVIRONMENT "GEOLOC_BIN_DIR=${PROJECT_BINARY_DIR}/bin;GEOLOC_SOURCE_DIR=${PROJECT_SOURCE_DIR};${ARG_ENVIRONMENT}")
+endfunction()

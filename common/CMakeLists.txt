@@ -1,0 +1,4 @@
+# The engine, no gRPC. Sub-modules in dependency order.
+add_subdirectory(util)
+add_subdirectory(geo)
+add_subdirectory(geometry)

@@ -1,0 +1,106 @@
+// ThreadPool and SerialQueue implementation.
+#include "common/util/thread_pool.h"
+
+#include <utility>
+
+namespace geoloc {
+
+ThreadPool::ThreadPool(size_t num_threads, size_t max_queued)
+    : max_queued_(max_queued == 0 ? 1 : max_queued) {
+  if (num_threads == 0) num_threads = 1;
+  workers_.reserve(num_threads);
+  for (size_t i = 0; i < num_threads; ++i) workers_.emplace_back([this] { WorkerLoop(); });
+}
+
+ThreadPool::~ThreadPool() { Shutdown(); }
+
+bool ThreadPool::TrySubmit(std::function<void()> task) {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (stopping_ || tasks_.size() >= max_queued_) return false;
+    tasks_.push_back(std::move(task));
+  }
+  cv_.notify_one();
+  return true;
+}
+
+void ThreadPool::WaitIdle() {
+  std::unique_lock<std::mutex> lock(mutex_);
+  idle_cv_.wait(lock, [this] { return tasks_.empty() && running_ == 0; });
+}
+
+void ThreadPool::Shutdown() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (stopping_ && workers_.empty()) return;
+    stopping_ = true;
+  }
+  cv_.notify_all();
+  for (auto& worker : workers_) {
+    if (worker.joinable()) worker.join();
+  }
+  workers_.clear();
+}
+
+size_t ThreadPool::queued() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return tasks_.size();
+}
+
+void ThreadPool::WorkerLoop() {
+  for (;;) {
+    std::function<void()> task;
+    {
+      std::unique_lock<std::mutex> lock(mutex_);
+      cv_.wait(lock, [this] { return stopping_ || !tasks_.empty(); });
+      if (tasks_.empty()) return;  // stopping and drained
+      task = std::move(tasks_.front());
+      tasks_.pop_front();
+      ++running_;
+    }
+    task();
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      --running_;
+      if (tasks_.empty() && running_ == 0) idle_cv_.notify_all();
+    }
+  }
+}
+
+std::shared_ptr<SerialQueue> SerialQueue::Create(ThreadPool* pool) {
+  return std::shared_ptr<SerialQueue>(new SerialQueue(pool));
+}
+
+bool SerialQueue::Submit(std::function<void()> task) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (!active_) {
+    auto self = shared_from_this();
+    if (!pool_->TrySubmit([self] { self->RunNext(); })) return false;
+    active_ = true;
+  }
+  tasks_.push_back(std::move(task));
+  return true;
+}
+
+size_t SerialQueue::pending() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return tasks_.size();
+}
+
+void SerialQueue::RunNext() {
+  for (;;) {
+    std::function<void()> task;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (tasks_.empty()) {
+        active_ = false;
+        return;
+      }
+      task = std::move(tasks_.front());
+      tasks_.pop_front();
+    }
+    task();
+  }
+}
+
+}  // namespace geoloc

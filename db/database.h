@@ -1,0 +1,233 @@
+// The map store and results log interface. One SQLite file holds the indexed map (reference
+// images of every kind, their features, markers, an R*Tree of footprints in the map's local
+// ENU frame) and the results log (sessions, keyframes, poses, objects). Engines and the server
+// talk to this interface only; SqliteDatabase (db/sqlite_database.h) implements it.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+
+namespace geoloc {
+
+// Schema version this build writes and reads (PRAGMA user_version).
+inline constexpr int kSchemaVersion = 1;
+
+// Kinds of reference data; values match geoloc.v1.ReferenceKind.
+enum class ReferenceKind : int {
+  kUnspecified = 0,
+  kOrthoTile = 1,
+  kStreetView = 2,
+  kLandmark = 3,
+  kMarker = 4,
+};
+
+// Axis-aligned box in the map's local ENU frame, metres.
+struct EnuBox {
+  double min_east_m = 0, min_north_m = 0, max_east_m = 0, max_north_m = 0;
+};
+
+// Map-wide metadata (table map_meta). The ENU origin anchors every footprint.
+struct MapMeta {
+  std::string map_id;             // random id chosen at init
+  double origin_latitude_deg = 0;
+  double origin_longitude_deg = 0;
+  double origin_height_m = 0;     // WGS84 ellipsoidal
+  std::string crs;                // default CRS of stored rasters, e.g. "EPSG:32632"
+  int schema_version = 0;
+  std::string created_utc;        // ISO 8601
+};
+
+struct ReferenceCounts {
+  uint64_t ortho_tiles = 0, street_views = 0, landmarks = 0, markers = 0;
+};
+
+// One row of the footprint index, joined with its reference's name.
+struct ReferenceFootprint {
+  int64_t id = 0;                 // id in the kind's own table
+  ReferenceKind kind = ReferenceKind::kUnspecified;
+  std::string name;
+  EnuBox footprint;
+};
+
+// Georectified raster tile. geotransform is GDAL's 6 coefficients in `crs` units.
+struct OrthoTileRecord {
+  int64_t id = 0;                 // set by the store on insert
+  std::string name;               // source file + tile index; unique
+  std::string crs;                // e.g. "EPSG:32632" or WKT
+  double geotransform[6] = {0, 1, 0, 0, 0, -1};
+  int width_px = 0, height_px = 0;
+  std::string image_png;          // encoded tile image (PNG or JPEG bytes)
+  EnuBox footprint;
+};
+
+// Geotagged street-level image (camera pose WGS84, ellipsoidal height).
+struct StreetViewRecord {
+  int64_t id = 0;
+  std::string name;
+  double latitude_deg = 0, longitude_deg = 0, height_m = 0;
+  double enu_from_cam_q[4] = {1, 0, 0, 0};  // w, x, y, z
+  double fx_px = 0, fy_px = 0, cx_px = 0, cy_px = 0;
+  int width_px = 0, height_px = 0;
+  std::string image_jpeg;
+  EnuBox footprint;
+};
+
+// A ground control point of a landmark: pixel in the template -> WGS84 ellipsoidal.
+struct GroundControlPoint {
+  double u_px = 0, v_px = 0;
+  double latitude_deg = 0, longitude_deg = 0, height_m = 0;
+};
+
+struct LandmarkRecord {
+  int64_t id = 0;
+  std::string name;
+  std::string image_png;
+  std::vector<GroundControlPoint> gcps;
+  EnuBox footprint;
+};
+
+// Surveyed fiducial marker; pose of the marker frame (x right, y up in the marker plane,
+// z out of it) in ENU at the marker centre.
+struct MarkerRecord {
+  int64_t id = 0;
+  std::string dictionary;         // e.g. "DICT_4X4_50"
+  int marker_id = 0;
+  double size_m = 0;              // black-border side length
+  double latitude_deg = 0, longitude_deg = 0, height_m = 0;
+  double enu_from_marker_q[4] = {1, 0, 0, 0};
+  EnuBox footprint;
+};
+
+// Precomputed features of one reference image.
+struct FeatureRecord {
+  ReferenceKind kind = ReferenceKind::kUnspecified;
+  int64_t reference_id = 0;
+  std::string detector;           // e.g. "SIFT"
+  std::string params;             // detector parameters, free text / JSON
+  int count = 0;
+  std::string keypoints;          // blob: count * (x, y, size, angle) float32
+  std::string descriptors;        // blob: count * descriptor bytes
+  int descriptor_bytes = 0;       // bytes per descriptor
+};
+
+struct SessionRecord {
+  int64_t id = 0;                 // set by the store
+  std::string public_id;          // opaque session id sent to clients
+  std::string drone_id;
+  std::string resume_token;
+  std::string camera;             // serialized geoloc.v1.CameraIntrinsics
+  double started_unix_s = 0;
+  double ended_unix_s = 0;        // 0 while open
+  uint64_t last_seq = 0;          // highest keyframe seq persisted, 0 if none
+};
+
+struct KeyframeRecord {
+  int64_t session_id = 0;
+  uint64_t seq = 0;
+  double timestamp_s = 0;
+  double received_unix_s = 0;
+  double vo_from_cam_q[4] = {1, 0, 0, 0};  // w, x, y, z
+  double vo_from_cam_t[3] = {0, 0, 0};
+  uint32_t vo_segment = 0;
+  bool has_gnss = false;
+  double gnss_latitude_deg = 0, gnss_longitude_deg = 0, gnss_height_m = 0;
+  double gnss_horizontal_sigma_m = 0, gnss_vertical_sigma_m = 0;
+  uint32_t image_bytes = 0;       // size of the JPEG received (0 for feature keyframes)
+  uint32_t detection_count = 0;
+  uint32_t map_point_count = 0;
+  std::string jpeg;               // stored only when the server keeps images
+};
+
+struct PoseRecord {
+  int64_t session_id = 0;
+  uint64_t seq = 0;
+  int status = 0;                 // geoloc.v1.PoseStatus value
+  double latitude_deg = 0, longitude_deg = 0, height_m = 0;
+  double enu_from_cam_q[4] = {1, 0, 0, 0};
+  double covariance_enu[9] = {0};
+  double heading_sigma_deg = 0;
+  double metric_scale = 0;
+  int fix_source = 0;             // geoloc.v1.FixSource value
+  uint64_t fix_count = 0;
+  std::string reason;
+};
+
+struct ObjectRecord {
+  int64_t session_id = 0;
+  uint64_t track_id = 0;
+  std::string class_name;
+  double latitude_deg = 0, longitude_deg = 0, height_m = 0;
+  double sigma_m = 0;
+  uint32_t observation_count = 0;
+};
+
+// The store. Implementations are thread-safe: every method may be called from any thread.
+class Database {
+ public:
+  virtual ~Database() = default;
+
+  // Map metadata; FAILED_PRECONDITION when the file was never initialised.
+  virtual absl::StatusOr<MapMeta> GetMapMeta() = 0;
+  // Writes map metadata (geoloc-map init). Fails if already initialised.
+  virtual absl::Status InitMap(const MapMeta& meta) = 0;
+  virtual absl::StatusOr<ReferenceCounts> CountReferences() = 0;
+  // Union of footprints per kind that has any reference (empty when the map is empty).
+  virtual absl::StatusOr<std::vector<ReferenceFootprint>> CoveragePerKind() = 0;
+  // References whose footprint intersects `box` (R*Tree), kind kUnspecified = all kinds;
+  // at most `limit` rows, ordered by (kind, id).
+  virtual absl::StatusOr<std::vector<ReferenceFootprint>> QueryFootprints(
+      const EnuBox& box, ReferenceKind kind, size_t limit) = 0;
+
+  // Reference inserts: each writes the row, its footprint and returns the new id.
+  virtual absl::StatusOr<int64_t> InsertOrthoTile(const OrthoTileRecord& tile) = 0;
+  virtual absl::StatusOr<int64_t> InsertStreetView(const StreetViewRecord& view) = 0;
+  virtual absl::StatusOr<int64_t> InsertLandmark(const LandmarkRecord& landmark) = 0;
+  virtual absl::StatusOr<int64_t> InsertMarker(const MarkerRecord& marker) = 0;
+  virtual absl::Status InsertFeatures(const FeatureRecord& features) = 0;
+  virtual absl::StatusOr<OrthoTileRecord> GetOrthoTile(int64_t id) = 0;
+  virtual absl::StatusOr<StreetViewRecord> GetStreetView(int64_t id) = 0;
+  virtual absl::StatusOr<LandmarkRecord> GetLandmark(int64_t id) = 0;
+  virtual absl::StatusOr<MarkerRecord> GetMarker(int64_t id) = 0;
+  // NOT_FOUND when no features with that detector are stored for the reference.
+  virtual absl::StatusOr<FeatureRecord> GetFeatures(ReferenceKind kind, int64_t reference_id,
+                                                    const std::string& detector) = 0;
+
+  // Results log.
+  virtual absl::StatusOr<SessionRecord> CreateSession(const SessionRecord& session) = 0;
+  // NOT_FOUND when no session has that token.
+  virtual absl::StatusOr<SessionRecord> FindSessionByResumeToken(const std::string& token) = 0;
+  virtual absl::StatusOr<SessionRecord> GetSession(int64_t session_id) = 0;
+  virtual absl::Status EndSession(int64_t session_id, double ended_unix_s) = 0;
+  // Appends a keyframe and advances the session's last_seq in one transaction; ALREADY_EXISTS
+  // if (session, seq) is present. Durable (committed) when it returns OK.
+  virtual absl::Status AppendKeyframe(const KeyframeRecord& keyframe) = 0;
+  // Inserts or replaces the pose of (session, seq).
+  virtual absl::Status UpsertPose(const PoseRecord& pose) = 0;
+  // Inserts or replaces the object of (session, track_id).
+  virtual absl::Status UpsertObject(const ObjectRecord& object) = 0;
+  virtual absl::StatusOr<std::vector<KeyframeRecord>> ListKeyframes(int64_t session_id) = 0;
+  virtual absl::StatusOr<std::vector<PoseRecord>> ListPoses(int64_t session_id) = 0;
+  virtual absl::StatusOr<std::vector<ObjectRecord>> ListObjects(int64_t session_id) = 0;
+
+  // Flushes the WAL into the main file (used at shutdown).
+  virtual absl::Status Checkpoint() = 0;
+};
+
+struct DatabaseOptions {
+  bool create_if_missing = false;  // create an empty, migrated file when absent
+  bool read_only = false;
+};
+
+// Opens (and migrates forward to kSchemaVersion) the SQLite file at `path`; ":memory:" gives a
+// private in-memory store. FAILED_PRECONDITION for a file newer than this build; NOT_FOUND for a
+// missing file unless create_if_missing.
+absl::StatusOr<std::unique_ptr<Database>> OpenDatabase(const std::string& path,
+                                                      const DatabaseOptions& options = {});
+
+}  // namespace geoloc
