@@ -2,3 +2,4 @@
 add_subdirectory(util)
 add_subdirectory(geo)
 add_subdirectory(geometry)
+add_subdirectory(image)

@@ -1,0 +1,11 @@
+geoloc_add_library(NAME server
+  SRCS server_options.cc validation.cc map_context.cc session.cc fly_reactor.cc services.cc server.cc
+  PUBLIC_LINK_LIBS geoloc::proto geoloc::db geoloc::geo geoloc::util gRPC::grpc++
+  PRIVATE_LINK_LIBS geoloc::image gRPC::grpc++_reflection yaml-cpp absl::str_format)
+geoloc_add_executable(NAME geoloc-server SRCS server_main.cc LINK_LIBS geoloc::server)
+
+geoloc_add_test(NAME server/server_options SRCS server_options_test.cc LINK_LIBS geoloc::server)
+geoloc_add_test(NAME server/validation SRCS validation_test.cc
+  LINK_LIBS geoloc::server opencv_core opencv_imgcodecs)
+geoloc_add_test(NAME server/session SRCS session_test.cc
+  LINK_LIBS geoloc::server opencv_core opencv_imgcodecs)

@@ -1,0 +1,196 @@
+// FlyReactor: message dispatch, ordered work on the pool, serialized writes, clean finish.
+#include "server/fly_reactor.h"
+
+#include "absl/strings/str_cat.h"
+#include "server/grpc_status.h"
+
+namespace geoloc {
+
+FlyReactor* FlyReactor::Create(const MapContext* map, ThreadPool* pool,
+                               const ServerOptions& options, std::atomic<int>* active_sessions) {
+  std::shared_ptr<FlyReactor> reactor(new FlyReactor(map, pool, options, active_sessions));
+  reactor->self_ = reactor;
+  reactor->Begin();
+  return reactor.get();
+}
+
+FlyReactor::FlyReactor(const MapContext* map, ThreadPool* pool, const ServerOptions& options,
+                       std::atomic<int>* active_sessions)
+    : options_(options),
+      active_sessions_(active_sessions),
+      queue_(SerialQueue::Create(pool)),
+      session_(std::make_unique<Session>(map, SessionOptions{options.store_images})) {}
+
+void FlyReactor::Begin() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (active_sessions_->fetch_add(1) >= options_.max_sessions) {
+    FailLocked(grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
+                            absl::StrCat("server is at its limit of ", options_.max_sessions,
+                                         " concurrent sessions; retry later")));
+    return;
+  }
+  reading_ = true;
+  StartRead(&incoming_);
+}
+
+void FlyReactor::OnReadDone(bool ok) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  reading_ = false;
+  if (finish_requested_) {
+    MaybeFinishLocked();
+    return;
+  }
+  if (!ok) {
+    // Reads end without SessionEnd: the client half-closed early, or sent bytes that are not a
+    // FlightMessage (gRPC reports both the same way). Queued work still completes; the session
+    // stays open in the store, so it can be resumed with its token.
+    end_received_ = true;
+    FailLocked(grpc::Status(grpc::StatusCode::INVALID_ARGUMENT,
+                            "Fly stream ended without SessionEnd: the client half-closed early "
+                            "or sent a message that does not parse as geoloc.v1.FlightMessage"));
+    return;
+  }
+  v1::FlightMessage message = std::move(incoming_);
+  incoming_.Clear();
+  switch (message.msg_case()) {
+    case v1::FlightMessage::kStart:
+      if (started_) {
+        FailLocked(grpc::Status(grpc::StatusCode::FAILED_PRECONDITION,
+                                "SessionStart sent twice on one stream"));
+        return;
+      }
+      started_ = true;
+      SubmitLocked([this, start = std::move(*message.mutable_start())] {
+        std::vector<v1::FlightUpdate> out;
+        auto accepted = session_->Start(start);
+        if (!accepted.ok()) {
+          std::lock_guard<std::mutex> inner(mutex_);
+          FailLocked(ToGrpcStatus(accepted.status()));
+          return out;
+        }
+        *out.emplace_back().mutable_accepted() = *accepted;
+        return out;
+      });
+      break;
+    case v1::FlightMessage::kKeyframe:
+      if (!started_) {
+        FailLocked(grpc::Status(grpc::StatusCode::FAILED_PRECONDITION,
+                                "the first message of a Fly stream must be SessionStart"));
+        return;
+      }
+      SubmitLocked([this, keyframe = std::move(*message.mutable_keyframe())] {
+        if (!session_->started()) return std::vector<v1::FlightUpdate>{};  // start failed
+        return session_->ProcessKeyframe(keyframe);
+      });
+      break;
+    case v1::FlightMessage::kEnd:
+      end_received_ = true;
+      finish_requested_ = true;
+      final_status_ = grpc::Status::OK;
+      SubmitLocked([this] {
+        if (absl::Status s = session_->End(); !s.ok()) {
+          std::lock_guard<std::mutex> inner(mutex_);
+          final_status_ = ToGrpcStatus(s);
+        }
+        return std::vector<v1::FlightUpdate>{};
+      });
+      MaybeFinishLocked();
+      return;
+    case v1::FlightMessage::MSG_NOT_SET:
+      FailLocked(grpc::Status(grpc::StatusCode::INVALID_ARGUMENT,
+                              "FlightMessage carries none of start, keyframe, end"));
+      return;
+  }
+  ResumeReadingLocked();
+}
+
+void FlyReactor::SubmitLocked(std::function<std::vector<v1::FlightUpdate>()> work) {
+  ++inflight_;
+  auto self = shared_from_this();
+  const bool queued = queue_->Submit([self, work = std::move(work)] {
+    std::vector<v1::FlightUpdate> updates = work();
+    std::lock_guard<std::mutex> lock(self->mutex_);
+    --self->inflight_;
+    for (auto& update : updates) self->EnqueueLocked(std::move(update));
+    self->ResumeReadingLocked();
+    self->MaybeFinishLocked();
+  });
+  if (!queued) {
+    --inflight_;
+    FailLocked(grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
+                            "server work queue is full; slow down or retry later"));
+  }
+}
+
+void FlyReactor::EnqueueLocked(v1::FlightUpdate update) {
+  if (cancelled_ || finished_) return;
+  outbox_.push_back(std::move(update));
+  if (!writing_) {
+    writing_ = true;
+    StartWrite(&outbox_.front());
+  }
+}
+
+void FlyReactor::OnWriteDone(bool ok) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  writing_ = false;
+  if (!ok) {
+    // The client is gone: nothing more can be delivered.
+    outbox_.clear();
+    cancelled_ = true;
+    if (!finish_requested_) {
+      finish_requested_ = true;
+      final_status_ = grpc::Status(grpc::StatusCode::CANCELLED, "client stopped reading");
+    }
+  } else {
+    outbox_.pop_front();
+    if (!outbox_.empty() && !cancelled_) {
+      writing_ = true;
+      StartWrite(&outbox_.front());
+    }
+  }
+  MaybeFinishLocked();
+}
+
+void FlyReactor::OnCancel() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  cancelled_ = true;
+  if (!finish_requested_) {
+    finish_requested_ = true;
+    final_status_ = grpc::Status(grpc::StatusCode::CANCELLED, "stream cancelled");
+  }
+  MaybeFinishLocked();
+}
+
+void FlyReactor::FailLocked(const grpc::Status& status) {
+  if (finish_requested_ && !final_status_.ok()) return;  // keep the first error
+  finish_requested_ = true;
+  final_status_ = status;
+  MaybeFinishLocked();
+}
+
+void FlyReactor::ResumeReadingLocked() {
+  if (reading_ || finish_requested_ || end_received_ || cancelled_) return;
+  if (inflight_ >= options_.max_inflight_keyframes) return;  // a finishing task resumes us
+  reading_ = true;
+  StartRead(&incoming_);
+}
+
+void FlyReactor::MaybeFinishLocked() {
+  if (!finish_requested_ || finished_ || inflight_ > 0 || writing_) return;
+  if (!outbox_.empty() && !cancelled_) return;
+  finished_ = true;
+  Finish(final_status_);
+}
+
+void FlyReactor::OnDone() {
+  active_sessions_->fetch_sub(1);
+  std::shared_ptr<FlyReactor> keep;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    keep = std::move(self_);
+  }
+  // `keep` releases the last gRPC-side reference here; queued tasks may hold others.
+}
+
+}  // namespace geoloc

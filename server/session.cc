@@ -1,0 +1,177 @@
+// Session: SessionStart handling, keyframe validation + persistence, pose answers.
+#include "server/session.h"
+
+#include <chrono>
+#include <random>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "server/validation.h"
+
+namespace geoloc {
+namespace {
+
+double NowUnixSeconds() {
+  return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+v1::FlightUpdate ErrorUpdate(uint64_t seq, const absl::Status& status) {
+  v1::FlightUpdate update;
+  update.mutable_error()->set_seq(seq);
+  update.mutable_error()->set_code(absl::StatusCodeToString(status.code()));
+  update.mutable_error()->set_message(std::string(status.message()));
+  return update;
+}
+
+KeyframeRecord ToRecord(int64_t session_id, const v1::Keyframe& k, bool keep_image) {
+  KeyframeRecord r;
+  r.session_id = session_id;
+  r.seq = k.seq();
+  r.timestamp_s = k.timestamp_s();
+  r.received_unix_s = NowUnixSeconds();
+  const auto& q = k.vo_from_cam().rotation();
+  const auto& t = k.vo_from_cam().translation();
+  r.vo_from_cam_q[0] = q.w();
+  r.vo_from_cam_q[1] = q.x();
+  r.vo_from_cam_q[2] = q.y();
+  r.vo_from_cam_q[3] = q.z();
+  r.vo_from_cam_t[0] = t.x();
+  r.vo_from_cam_t[1] = t.y();
+  r.vo_from_cam_t[2] = t.z();
+  r.vo_segment = k.vo_segment();
+  if (k.has_gnss()) {
+    r.has_gnss = true;
+    r.gnss_latitude_deg = k.gnss().position().latitude_deg();
+    r.gnss_longitude_deg = k.gnss().position().longitude_deg();
+    r.gnss_height_m = k.gnss().position().height_m();
+    r.gnss_horizontal_sigma_m = k.gnss().horizontal_sigma_m();
+    r.gnss_vertical_sigma_m = k.gnss().vertical_sigma_m();
+  }
+  r.image_bytes = k.has_jpeg() ? static_cast<uint32_t>(k.jpeg().size()) : 0;
+  r.detection_count = k.detections_size();
+  r.map_point_count = k.map_points_size();
+  if (keep_image && k.has_jpeg()) r.jpeg = k.jpeg();
+  return r;
+}
+
+PoseRecord ToRecord(int64_t session_id, const v1::KeyframePose& p) {
+  PoseRecord r;
+  r.session_id = session_id;
+  r.seq = p.seq();
+  r.status = p.status();
+  r.latitude_deg = p.position().latitude_deg();
+  r.longitude_deg = p.position().longitude_deg();
+  r.height_m = p.position().height_m();
+  r.enu_from_cam_q[0] = p.enu_from_cam().w();
+  r.enu_from_cam_q[1] = p.enu_from_cam().x();
+  r.enu_from_cam_q[2] = p.enu_from_cam().y();
+  r.enu_from_cam_q[3] = p.enu_from_cam().z();
+  for (int i = 0; i < 9 && i < p.position_covariance_enu().values_size(); ++i) {
+    r.covariance_enu[i] = p.position_covariance_enu().values(i);
+  }
+  r.heading_sigma_deg = p.heading_sigma_deg();
+  r.metric_scale = p.metric_scale();
+  r.fix_source = p.last_fix_source();
+  r.fix_count = p.fix_count();
+  r.reason = p.reason();
+  return r;
+}
+
+}  // namespace
+
+std::string RandomHexId() {
+  std::random_device device;
+  std::string out;
+  for (int i = 0; i < 4; ++i) out += absl::StrFormat("%08x", device());
+  return out;
+}
+
+absl::StatusOr<v1::SessionAccepted> Session::Start(const v1::SessionStart& start) {
+  if (absl::Status s = ValidateSessionStart(start); !s.ok()) return s;
+  v1::SessionAccepted accepted;
+  if (!start.resume_token().empty()) {
+    auto found = map_->db->FindSessionByResumeToken(start.resume_token());
+    if (!found.ok()) {
+      if (absl::IsNotFound(found.status())) {
+        return absl::NotFoundError("resume_token does not name a session on this server");
+      }
+      return found.status();
+    }
+    if (found->drone_id != start.drone_id()) {
+      return absl::PermissionDeniedError("resume_token belongs to another drone_id");
+    }
+    record_ = *found;
+    accepted.set_resumed(true);
+  } else {
+    SessionRecord fresh;
+    fresh.public_id = RandomHexId();
+    fresh.resume_token = RandomHexId();
+    fresh.drone_id = start.drone_id();
+    fresh.camera = start.camera().SerializeAsString();
+    fresh.started_unix_s = NowUnixSeconds();
+    auto created = map_->db->CreateSession(fresh);
+    if (!created.ok()) return created.status();
+    record_ = *created;
+  }
+  camera_ = start.camera();
+  store_images_ = options_.allow_store_images && start.store_images();
+  accepted.set_session_id(record_.public_id);
+  accepted.set_resume_token(record_.resume_token);
+  accepted.set_last_persisted_seq(record_.last_seq);
+  auto info = BuildMapInfo(*map_);
+  if (!info.ok()) return info.status();
+  *accepted.mutable_map() = *info;
+  return accepted;
+}
+
+std::vector<v1::FlightUpdate> Session::ProcessKeyframe(const v1::Keyframe& keyframe) {
+  std::vector<v1::FlightUpdate> updates;
+  if (absl::Status s = ValidateKeyframe(keyframe, camera_, record_.last_seq); !s.ok()) {
+    updates.push_back(ErrorUpdate(keyframe.seq(), s));
+    return updates;
+  }
+  const absl::Status stored =
+      map_->db->AppendKeyframe(ToRecord(record_.id, keyframe, store_images_));
+  v1::FlightUpdate ack;
+  ack.mutable_ack()->set_seq(keyframe.seq());
+  ack.mutable_ack()->set_persisted(stored.ok());
+  updates.push_back(ack);
+  if (!stored.ok()) {
+    // Not persisted: the client keeps the keyframe and may resend it with the same seq.
+    updates.push_back(ErrorUpdate(keyframe.seq(),
+                                  absl::UnavailableError(absl::StrCat(
+                                      "keyframe not persisted: ", stored.message()))));
+    return updates;
+  }
+  record_.last_seq = keyframe.seq();
+  v1::FlightUpdate pose;
+  *pose.mutable_pose() = EstimatePose(keyframe);
+  if (absl::Status s = map_->db->UpsertPose(ToRecord(record_.id, pose.pose())); !s.ok()) {
+    updates.push_back(ErrorUpdate(keyframe.seq(), absl::UnavailableError(absl::StrCat(
+                                                      "pose not logged: ", s.message()))));
+  }
+  updates.push_back(pose);
+  return updates;
+}
+
+v1::KeyframePose Session::EstimatePose(const v1::Keyframe& keyframe) {
+  // No localization engine or fusion is part of this build yet: without an absolute fix the
+  // VO pose cannot be placed in the world, and the answer says so instead of guessing.
+  v1::KeyframePose pose;
+  pose.set_seq(keyframe.seq());
+  pose.set_status(v1::POSE_STATUS_NOT_INITIALIZED);
+  pose.set_last_fix_source(v1::FIX_SOURCE_NONE);
+  pose.set_fix_count(fix_count_);
+  pose.set_reason(
+      "no absolute fix yet: this server has no localization engine or VO/GNSS fusion, so the "
+      "VO pose cannot be placed in the world");
+  return pose;
+}
+
+absl::Status Session::End() {
+  if (!started()) return absl::OkStatus();
+  return map_->db->EndSession(record_.id, NowUnixSeconds());
+}
+
+}  // namespace geoloc

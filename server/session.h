@@ -1,0 +1,54 @@
+// One drone's session, independent of gRPC: validates and persists keyframes in order and
+// produces the updates to stream back. The Fly reactor runs every call of one Session on one
+// SerialQueue, so methods are never called concurrently for the same Session.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "geoloc/v1/localization.pb.h"
+#include "server/map_context.h"
+
+namespace geoloc {
+
+struct SessionOptions {
+  bool allow_store_images = false;  // server policy: keep keyframe JPEGs when the client asks
+};
+
+class Session {
+ public:
+  Session(const MapContext* map, SessionOptions options) : map_(map), options_(options) {}
+
+  // Creates (or, with a known resume token of the same drone, resumes) the persisted session.
+  // INVALID_ARGUMENT for a bad SessionStart, NOT_FOUND / PERMISSION_DENIED for a bad token.
+  absl::StatusOr<v1::SessionAccepted> Start(const v1::SessionStart& start);
+
+  // Validates, persists and answers one keyframe. Returns the updates to send, in order:
+  // KeyframeAck (persisted = true only after the store committed it) then KeyframePose; or a
+  // single Error when the keyframe is rejected (nothing persisted, session continues).
+  std::vector<v1::FlightUpdate> ProcessKeyframe(const v1::Keyframe& keyframe);
+
+  // Marks the session ended in the store.
+  absl::Status End();
+
+  bool started() const { return record_.id != 0; }
+  uint64_t last_seq() const { return record_.last_seq; }
+  const std::string& public_id() const { return record_.public_id; }
+
+ private:
+  v1::KeyframePose EstimatePose(const v1::Keyframe& keyframe);
+
+  const MapContext* map_;
+  SessionOptions options_;
+  SessionRecord record_;
+  v1::CameraIntrinsics camera_;
+  bool store_images_ = false;
+  uint64_t fix_count_ = 0;
+};
+
+// 128 random bits as 32 hex characters (std::random_device).
+std::string RandomHexId();
+
+}  // namespace geoloc

@@ -1,0 +1,168 @@
+// Validation of geoloc.v1 client messages.
+#include "server/validation.h"
+
+#include <cmath>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "common/geo/geodetic.h"
+#include "common/image/jpeg_header.h"
+#include "common/util/status_macros.h"
+
+namespace geoloc {
+namespace {
+
+absl::Status Invalid(const std::string& message) { return absl::InvalidArgumentError(message); }
+
+bool Finite(double v) { return std::isfinite(v); }
+
+}  // namespace
+
+absl::Status ValidateCamera(const v1::CameraIntrinsics& c) {
+  if (c.width_px() == 0 || c.height_px() == 0 || c.width_px() > 16384 || c.height_px() > 16384) {
+    return Invalid(absl::StrFormat("camera size %ux%u px outside (0, 16384]", c.width_px(),
+                                   c.height_px()));
+  }
+  for (double f : {c.fx_px(), c.fy_px()}) {
+    if (!Finite(f) || f <= 0 || f >= 1e5) {
+      return Invalid(absl::StrFormat("camera focal length %g px outside (0, 100000)", f));
+    }
+  }
+  if (!Finite(c.cx_px()) || !Finite(c.cy_px()) || c.cx_px() < 0 || c.cy_px() < 0 ||
+      c.cx_px() > c.width_px() || c.cy_px() > c.height_px()) {
+    return Invalid(absl::StrFormat("camera principal point (%g, %g) px outside the %ux%u image",
+                                   c.cx_px(), c.cy_px(), c.width_px(), c.height_px()));
+  }
+  const int n = c.distortion_size();
+  if (n != 0 && n != 4 && n != 5 && n != 8) {
+    return Invalid(absl::StrFormat("camera has %d distortion coefficients; expected 0, 4, 5 or 8", n));
+  }
+  for (double d : c.distortion()) {
+    if (!Finite(d) || std::abs(d) > 100) {
+      return Invalid(absl::StrFormat("camera distortion coefficient %g is not finite or absurd", d));
+    }
+  }
+  return absl::OkStatus();
+}
+
+absl::Status ValidateSessionStart(const v1::SessionStart& s) {
+  if (s.drone_id().empty() || s.drone_id().size() > 128) {
+    return Invalid("SessionStart.drone_id must be 1..128 bytes");
+  }
+  if (!s.has_camera()) return Invalid("SessionStart.camera is required");
+  if (absl::Status st = ValidateCamera(s.camera()); !st.ok()) {
+    return Invalid(absl::StrCat("SessionStart: ", st.message()));
+  }
+  if (s.resume_token().size() > 256) return Invalid("SessionStart.resume_token is too long");
+  return absl::OkStatus();
+}
+
+absl::Status ValidateGnssPrior(const v1::GnssPrior& g) {
+  GEOLOC_RETURN_IF_ERROR(ValidateGeodetic(
+      {g.position().latitude_deg(), g.position().longitude_deg(), g.position().height_m()}));
+  if (!Finite(g.horizontal_sigma_m()) || g.horizontal_sigma_m() <= 0 ||
+      !Finite(g.vertical_sigma_m()) || g.vertical_sigma_m() <= 0) {
+    return Invalid("GNSS prior sigmas must be finite and > 0");
+  }
+  return absl::OkStatus();
+}
+
+absl::Status ValidateAttitude(const v1::AttitudePrior& a) {
+  if (!Finite(a.roll_deg()) || !Finite(a.pitch_deg()) || !Finite(a.yaw_deg()) ||
+      std::abs(a.roll_deg()) > 180 || std::abs(a.pitch_deg()) > 90 || std::abs(a.yaw_deg()) > 360) {
+    return Invalid("attitude angles must be finite with |roll| <= 180, |pitch| <= 90, |yaw| <= 360");
+  }
+  if (!Finite(a.sigma_deg()) || a.sigma_deg() <= 0) return Invalid("attitude sigma must be > 0");
+  return absl::OkStatus();
+}
+
+absl::Status ValidateJpeg(const std::string& jpeg, const v1::CameraIntrinsics& camera) {
+  auto header = ReadJpegHeader(jpeg);
+  if (!header.ok()) return header.status();
+  if (header->width_px != static_cast<int>(camera.width_px()) ||
+      header->height_px != static_cast<int>(camera.height_px())) {
+    return Invalid(absl::StrFormat("JPEG is %dx%d px but the session camera is %ux%u px",
+                                   header->width_px, header->height_px, camera.width_px(),
+                                   camera.height_px()));
+  }
+  return absl::OkStatus();
+}
+
+absl::Status ValidateKeyframe(const v1::Keyframe& k, const v1::CameraIntrinsics& camera,
+                              uint64_t last_seq) {
+  const std::string where = absl::StrCat("keyframe seq ", k.seq(), ": ");
+  if (k.seq() == 0) return Invalid("keyframe seq must be >= 1");
+  if (k.seq() <= last_seq) {
+    return Invalid(absl::StrCat(where, "seq must increase (last accepted seq is ", last_seq, ")"));
+  }
+  if (!Finite(k.timestamp_s())) return Invalid(absl::StrCat(where, "timestamp is not finite"));
+  if (!k.has_vo_from_cam()) return Invalid(absl::StrCat(where, "vo_from_cam is required"));
+  const auto& q = k.vo_from_cam().rotation();
+  const auto& t = k.vo_from_cam().translation();
+  for (double v : {q.w(), q.x(), q.y(), q.z(), t.x(), t.y(), t.z()}) {
+    if (!Finite(v)) return Invalid(absl::StrCat(where, "vo_from_cam has a NaN or infinite value"));
+  }
+  const double norm = std::sqrt(q.w() * q.w() + q.x() * q.x() + q.y() * q.y() + q.z() * q.z());
+  if (std::abs(norm - 1.0) > 1e-3) {
+    return Invalid(absl::StrFormat("%svo_from_cam rotation is not a unit quaternion (norm %.6f)",
+                                   where, norm));
+  }
+  switch (k.content_case()) {
+    case v1::Keyframe::kJpeg:
+      if (absl::Status s = ValidateJpeg(k.jpeg(), camera); !s.ok()) {
+        return Invalid(absl::StrCat(where, s.message()));
+      }
+      break;
+    case v1::Keyframe::kFeatures: {
+      const auto& f = k.features();
+      const size_t n = f.xy_px_size() / 2;
+      if (f.xy_px_size() % 2 != 0 || f.descriptor_size() == 0 ||
+          f.descriptors().size() != n * f.descriptor_size()) {
+        return Invalid(absl::StrCat(where, "features: xy_px must hold 2N values and descriptors N * "
+                                           "descriptor_size bytes"));
+      }
+      for (float v : f.xy_px()) {
+        if (!std::isfinite(v)) return Invalid(absl::StrCat(where, "features: non-finite keypoint"));
+      }
+      break;
+    }
+    case v1::Keyframe::CONTENT_NOT_SET:
+      return Invalid(absl::StrCat(where, "needs jpeg bytes or precomputed features"));
+  }
+  if (k.has_gnss()) {
+    if (absl::Status s = ValidateGnssPrior(k.gnss()); !s.ok()) {
+      return Invalid(absl::StrCat(where, s.message()));
+    }
+  }
+  if (k.has_attitude()) {
+    if (absl::Status s = ValidateAttitude(k.attitude()); !s.ok()) {
+      return Invalid(absl::StrCat(where, s.message()));
+    }
+  }
+  for (const auto& p : k.map_points()) {
+    if (!Finite(p.point_in_vo().x()) || !Finite(p.point_in_vo().y()) ||
+        !Finite(p.point_in_vo().z()) || !std::isfinite(p.u_px()) || !std::isfinite(p.v_px())) {
+      return Invalid(absl::StrCat(where, "map point ", p.point_id(), " has a non-finite value"));
+    }
+  }
+  for (const auto& d : k.detections()) {
+    if (!(d.x_min_px() <= d.x_max_px()) || !(d.y_min_px() <= d.y_max_px()) ||
+        !std::isfinite(d.x_min_px()) || !std::isfinite(d.y_max_px()) || !(d.score() >= 0) ||
+        !(d.score() <= 1)) {
+      return Invalid(absl::StrCat(where, "detection of track ", d.track_id(),
+                                  " has an inverted box or a score outside [0, 1]"));
+    }
+  }
+  return absl::OkStatus();
+}
+
+absl::Status ValidateLocalizeFrameRequest(const v1::LocalizeFrameRequest& r) {
+  if (!r.has_camera()) return Invalid("LocalizeFrameRequest.camera is required");
+  GEOLOC_RETURN_IF_ERROR(ValidateCamera(r.camera()));
+  GEOLOC_RETURN_IF_ERROR(ValidateJpeg(r.jpeg(), r.camera()));
+  if (r.has_prior()) GEOLOC_RETURN_IF_ERROR(ValidateGnssPrior(r.prior()));
+  if (r.has_attitude()) GEOLOC_RETURN_IF_ERROR(ValidateAttitude(r.attitude()));
+  return absl::OkStatus();
+}
+
+}  // namespace geoloc
