@@ -25,6 +25,7 @@ bool WriteFlightFixture(const std::string& dir, const FlightFixtureOptions& o) {
   std::ofstream gnss;
   if (o.with_gnss) {
     gnss.open(fs::path(dir) / "gnss.csv");
+    gnss.precision(12);
     gnss << "t,latitude_deg,longitude_deg,height_m,horizontal_sigma_m,vertical_sigma_m\n";
   }
   std::ofstream detections;

@@ -1,0 +1,412 @@
+// Loaders for ground truth and client results (see eval_inputs.h for the file contracts).
+#include "tests/eval/eval_inputs.h"
+
+#include <algorithm>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "absl/strings/ascii.h"
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_split.h"
+#include "common/util/status_macros.h"
+#include "tests/eval/csv_table.h"
+
+namespace geoloc::eval {
+namespace fs = std::filesystem;
+
+PoseStatus ParsePoseStatus(const std::string& name) {
+  const std::string upper = absl::AsciiStrToUpper(name);
+  if (upper == "LOCALIZED") return PoseStatus::kLocalized;
+  if (upper == "PREDICTED") return PoseStatus::kPredicted;
+  if (upper == "NOT_INITIALIZED") return PoseStatus::kNotInitialized;
+  return PoseStatus::kOther;
+}
+
+const char* PoseStatusName(PoseStatus status) {
+  switch (status) {
+    case PoseStatus::kLocalized:
+      return "LOCALIZED";
+    case PoseStatus::kPredicted:
+      return "PREDICTED";
+    case PoseStatus::kNotInitialized:
+      return "NOT_INITIALIZED";
+    case PoseStatus::kOther:
+      return "OTHER";
+  }
+  return "OTHER";
+}
+
+namespace {
+
+std::optional<GeodeticPoint> GeodeticAt(const CsvTable& t, size_t row) {
+  auto lat = t.Number(row, "latitude_deg");
+  auto lon = t.Number(row, "longitude_deg");
+  if (!lat || !lon) return std::nullopt;
+  GeodeticPoint p{*lat, *lon, t.Number(row, "height_m").value_or(0.0)};
+  if (!ValidateGeodetic(p).ok()) return std::nullopt;
+  return p;
+}
+
+std::optional<Eigen::Quaterniond> QuaternionAt(const CsvTable& t, size_t row) {
+  auto w = t.Number(row, "qw"), x = t.Number(row, "qx"), y = t.Number(row, "qy"),
+       z = t.Number(row, "qz");
+  if (!w || !x || !y || !z) return std::nullopt;
+  Eigen::Quaterniond q(*w, *x, *y, *z);
+  if (q.norm() < 0.5 || q.norm() > 1.5) return std::nullopt;
+  return q.normalized();
+}
+
+absl::StatusOr<int64_t> SeqAt(const CsvTable& t, size_t row, const std::string& file) {
+  auto seq = t.Number(row, "seq");
+  if (!seq)
+    return absl::InvalidArgumentError(absl::StrFormat("%s: row %d has no seq", file, row + 1));
+  return static_cast<int64_t>(*seq);
+}
+
+}  // namespace
+
+absl::StatusOr<std::vector<TruthPose>> LoadGroundTruth(const std::string& path) {
+  GEOLOC_ASSIGN_OR_RETURN(CsvTable t, CsvTable::Read(path));
+  GEOLOC_RETURN_IF_ERROR(
+      t.RequireColumns({"seq", "latitude_deg", "longitude_deg", "height_m"}, "groundtruth.csv"));
+  std::vector<TruthPose> poses;
+  for (size_t r = 0; r < t.num_rows(); ++r) {
+    TruthPose pose;
+    GEOLOC_ASSIGN_OR_RETURN(pose.seq, SeqAt(t, r, "groundtruth.csv"));
+    pose.t = t.Number(r, "t").value_or(static_cast<double>(pose.seq));
+    auto position = GeodeticAt(t, r);
+    if (!position) {
+      return absl::InvalidArgumentError(
+          absl::StrFormat("groundtruth.csv: row %d has no valid position", r + 1));
+    }
+    pose.position = *position;
+    pose.enu_from_cam = QuaternionAt(t, r).value_or(Eigen::Quaterniond::Identity());
+    pose.agl_m = t.Number(r, "agl_m");
+    poses.push_back(pose);
+  }
+  std::stable_sort(poses.begin(), poses.end(),
+                   [](const TruthPose& a, const TruthPose& b) { return a.seq < b.seq; });
+  return poses;
+}
+
+absl::StatusOr<std::vector<EstimatedPose>> LoadPoses(const std::string& path) {
+  GEOLOC_ASSIGN_OR_RETURN(CsvTable t, CsvTable::Read(path));
+  const std::string file = fs::path(path).filename().string();
+  GEOLOC_RETURN_IF_ERROR(t.RequireColumns({"seq", "status"}, file));
+  std::vector<EstimatedPose> poses;
+  for (size_t r = 0; r < t.num_rows(); ++r) {
+    EstimatedPose pose;
+    GEOLOC_ASSIGN_OR_RETURN(pose.seq, SeqAt(t, r, file));
+    pose.timestamp_s = t.Number(r, "timestamp_s");
+    pose.status_name = t.Cell(r, "status");
+    pose.status = ParsePoseStatus(pose.status_name);
+    if (pose.status != PoseStatus::kNotInitialized) {
+      pose.position = GeodeticAt(t, r);
+      pose.enu_from_cam = QuaternionAt(t, r);
+    }
+    pose.metric_scale = t.Number(r, "metric_scale");
+    if (pose.metric_scale && *pose.metric_scale <= 0) pose.metric_scale.reset();
+    pose.latency_ms = t.Number(r, "latency_ms");
+    pose.heading_sigma_deg = t.Number(r, "heading_sigma_deg");
+    auto ee = t.Number(r, "cov_ee"), en = t.Number(r, "cov_en"), eu = t.Number(r, "cov_eu"),
+         nn = t.Number(r, "cov_nn"), nu = t.Number(r, "cov_nu"), uu = t.Number(r, "cov_uu");
+    if (ee && en && eu && nn && nu && uu) {
+      Eigen::Matrix3d c;
+      c << *ee, *en, *eu, *en, *nn, *nu, *eu, *nu, *uu;
+      pose.covariance_enu = c;
+    }
+    pose.fix_source = t.Cell(r, "fix_source");
+    poses.push_back(pose);
+  }
+  return poses;
+}
+
+absl::StatusOr<std::vector<VoSample>> LoadVo(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) return absl::NotFoundError("cannot open " + path);
+  std::vector<std::string> names;  // from a header line, if any
+  std::vector<VoSample> samples;
+  std::string line;
+  int line_no = 0;
+  while (std::getline(in, line)) {
+    ++line_no;
+    absl::string_view text = absl::StripAsciiWhitespace(line);
+    if (text.empty()) continue;
+    bool comment = text.front() == '#';
+    if (comment) text.remove_prefix(1);
+    std::vector<std::string> tokens =
+        absl::StrSplit(text, absl::ByAnyChar(", \t"), absl::SkipEmpty());
+    if (tokens.empty()) continue;
+    char* end = nullptr;
+    std::strtod(tokens[0].c_str(), &end);
+    const bool numeric = end == tokens[0].c_str() + tokens[0].size();
+    if (comment || !numeric) {
+      if (samples.empty() && !numeric) names = tokens;  // header like "t tx ty tz ..."
+      continue;
+    }
+    std::vector<double> v;
+    for (const auto& tok : tokens) v.push_back(std::strtod(tok.c_str(), nullptr));
+    auto column = [&](std::initializer_list<const char*> candidates, int fallback) -> int {
+      for (const char* c : candidates) {
+        auto it = std::find(names.begin(), names.end(), c);
+        if (it != names.end()) return static_cast<int>(it - names.begin());
+      }
+      return fallback;
+    };
+    const int it = column({"t", "timestamp", "timestamp_s", "time"}, 0);
+    const int ix = column({"tx", "x"}, 1), iy = column({"ty", "y"}, 2), iz = column({"tz", "z"}, 3);
+    const int is = column({"segment", "segment_id", "vo_segment"}, v.size() > 8 ? 8 : -1);
+    const int max_index = std::max({it, ix, iy, iz});
+    if (static_cast<int>(v.size()) <= max_index) {
+      return absl::InvalidArgumentError(absl::StrFormat("%s:%d: too few values", path, line_no));
+    }
+    VoSample s;
+    s.t = v[it];
+    s.position = Eigen::Vector3d(v[ix], v[iy], v[iz]);
+    s.segment = (is >= 0 && is < static_cast<int>(v.size())) ? static_cast<int>(v[is]) : 0;
+    samples.push_back(s);
+  }
+  return samples;
+}
+
+absl::StatusOr<std::vector<PlaceRecognitionRow>> LoadPlaceRecognition(const std::string& path) {
+  GEOLOC_ASSIGN_OR_RETURN(CsvTable t, CsvTable::Read(path));
+  GEOLOC_RETURN_IF_ERROR(t.RequireColumns({"seq", "score", "correct"}, "place_recognition.csv"));
+  std::vector<PlaceRecognitionRow> rows;
+  for (size_t r = 0; r < t.num_rows(); ++r) {
+    PlaceRecognitionRow row;
+    GEOLOC_ASSIGN_OR_RETURN(row.seq, SeqAt(t, r, "place_recognition.csv"));
+    row.reference = t.Cell(r, "reference");
+    auto score = t.Number(r, "score");
+    auto correct = ParseBool(t.Cell(r, "correct"));
+    if (!score || !correct) {
+      return absl::InvalidArgumentError(
+          absl::StrFormat("place_recognition.csv: row %d needs a score and correct 0/1", r + 1));
+    }
+    row.score = *score;
+    row.correct = *correct;
+    rows.push_back(row);
+  }
+  return rows;
+}
+
+namespace {
+
+absl::StatusOr<std::vector<TruthObject>> LoadTruthObjects(const std::string& path) {
+  GEOLOC_ASSIGN_OR_RETURN(CsvTable t, CsvTable::Read(path));
+  GEOLOC_RETURN_IF_ERROR(
+      t.RequireColumns({"track_id", "latitude_deg", "longitude_deg"}, "objects_truth.csv"));
+  std::vector<TruthObject> objects;
+  for (size_t r = 0; r < t.num_rows(); ++r) {
+    auto p = GeodeticAt(t, r);
+    if (!p) continue;
+    objects.push_back({t.Cell(r, "track_id"), t.Cell(r, "class_name"), *p,
+                       ParseBool(t.Cell(r, "moving")).value_or(false)});
+  }
+  return objects;
+}
+
+absl::StatusOr<std::vector<TruthTrackSample>> LoadTruthTracks(const std::string& path) {
+  GEOLOC_ASSIGN_OR_RETURN(CsvTable t, CsvTable::Read(path));
+  GEOLOC_RETURN_IF_ERROR(t.RequireColumns({"t", "track_id", "latitude_deg", "longitude_deg"},
+                                          "objects_truth_tracks.csv"));
+  std::vector<TruthTrackSample> samples;
+  for (size_t r = 0; r < t.num_rows(); ++r) {
+    auto p = GeodeticAt(t, r);
+    auto time = t.Number(r, "t");
+    if (!p || !time) continue;
+    samples.push_back({*time, t.Cell(r, "track_id"), *p});
+  }
+  return samples;
+}
+
+absl::StatusOr<std::vector<TruthMarker>> LoadTruthMarkers(const std::string& path) {
+  GEOLOC_ASSIGN_OR_RETURN(CsvTable t, CsvTable::Read(path));
+  GEOLOC_RETURN_IF_ERROR(
+      t.RequireColumns({"marker_id", "latitude_deg", "longitude_deg"}, "markers.csv (truth)"));
+  std::vector<TruthMarker> markers;
+  for (size_t r = 0; r < t.num_rows(); ++r) {
+    auto p = GeodeticAt(t, r);
+    auto id = t.Number(r, "marker_id");
+    if (!p || !id) continue;
+    markers.push_back(
+        {static_cast<int>(*id), t.Cell(r, "dictionary"), t.Number(r, "size_m").value_or(0.0), *p});
+  }
+  return markers;
+}
+
+absl::StatusOr<std::vector<EstimatedObject>> LoadObjects(const std::string& path) {
+  GEOLOC_ASSIGN_OR_RETURN(CsvTable t, CsvTable::Read(path));
+  GEOLOC_RETURN_IF_ERROR(
+      t.RequireColumns({"track_id", "latitude_deg", "longitude_deg"}, "objects.csv"));
+  std::vector<EstimatedObject> objects;
+  for (size_t r = 0; r < t.num_rows(); ++r) {
+    auto p = GeodeticAt(t, r);
+    if (!p) continue;
+    EstimatedObject o{t.Cell(r, "track_id"), t.Cell(r, "class_name"), *p, t.Number(r, "sigma_m"),
+                      std::nullopt};
+    if (auto n = t.Number(r, "observation_count")) o.observation_count = static_cast<int>(*n);
+    objects.push_back(o);
+  }
+  return objects;
+}
+
+absl::StatusOr<std::vector<ObjectObservation>> LoadObservations(const std::string& path) {
+  GEOLOC_ASSIGN_OR_RETURN(CsvTable t, CsvTable::Read(path));
+  GEOLOC_RETURN_IF_ERROR(t.RequireColumns({"seq", "track_id", "latitude_deg", "longitude_deg"},
+                                          "object_observations.csv"));
+  std::vector<ObjectObservation> observations;
+  for (size_t r = 0; r < t.num_rows(); ++r) {
+    auto p = GeodeticAt(t, r);
+    auto seq = t.Number(r, "seq");
+    if (!p || !seq) continue;
+    observations.push_back({static_cast<int64_t>(*seq), t.Cell(r, "track_id"), *p});
+  }
+  return observations;
+}
+
+absl::StatusOr<std::vector<EstimatedMarker>> LoadMarkers(const std::string& path) {
+  GEOLOC_ASSIGN_OR_RETURN(CsvTable t, CsvTable::Read(path));
+  GEOLOC_RETURN_IF_ERROR(
+      t.RequireColumns({"marker_id", "latitude_deg", "longitude_deg"}, "markers.csv (results)"));
+  std::vector<EstimatedMarker> markers;
+  for (size_t r = 0; r < t.num_rows(); ++r) {
+    auto p = GeodeticAt(t, r);
+    auto id = t.Number(r, "marker_id");
+    if (!p || !id) continue;
+    markers.push_back({static_cast<int>(*id), *p});
+  }
+  return markers;
+}
+
+// Loads an optional file into `slot`; a missing file or a parse error becomes a note.
+template <typename T, typename Loader>
+void LoadOptional(const std::string& path, const std::string& skipped_metric, Loader loader,
+                  std::optional<T>& slot, std::vector<std::string>& notes) {
+  if (!FileExists(path)) {
+    const fs::path p(path);
+    notes.push_back(absl::StrFormat("%s not found: %s skipped",
+                                    (p.parent_path().filename() / p.filename()).string(),
+                                    skipped_metric));
+    return;
+  }
+  auto loaded = loader(path);
+  if (!loaded.ok()) {
+    notes.push_back(absl::StrFormat("%s unreadable (%s): %s skipped", path,
+                                    loaded.status().message(), skipped_metric));
+    return;
+  }
+  slot = *std::move(loaded);
+}
+
+std::optional<GeodeticPoint> OriginFromWorldJson(const std::string& path) {
+  auto json = ReadJsonFile(path);
+  if (!json.ok()) return std::nullopt;
+  const Json* origin = json->Find("origin");
+  if (origin == nullptr) return std::nullopt;
+  const Json* lat = origin->Find("latitude_deg");
+  const Json* lon = origin->Find("longitude_deg");
+  const Json* h = origin->Find("height_m");
+  if (!lat || !lon || !lat->is_number() || !lon->is_number()) return std::nullopt;
+  GeodeticPoint p{lat->number(), lon->number(), (h && h->is_number()) ? h->number() : 0.0};
+  if (!ValidateGeodetic(p).ok()) return std::nullopt;
+  return p;
+}
+
+}  // namespace
+
+absl::StatusOr<EvalInputs> LoadEvalInputs(const std::string& truth_dir,
+                                          const std::string& results_dir,
+                                          const std::string& world_dir_override) {
+  EvalInputs in;
+  in.truth_dir = truth_dir;
+  in.results_dir = results_dir;
+  std::error_code ec;
+  if (!fs::is_directory(results_dir, ec)) {
+    return absl::NotFoundError("results directory not found: " + results_dir);
+  }
+  const fs::path truth(truth_dir), results(results_dir);
+  GEOLOC_ASSIGN_OR_RETURN(in.truth_poses, LoadGroundTruth((truth / "groundtruth.csv").string()));
+  if (in.truth_poses.empty()) return absl::InvalidArgumentError("groundtruth.csv has no rows");
+
+  // World directory: --world, else flight.json "world" (relative to the flight directory).
+  if (!world_dir_override.empty()) {
+    in.world_dir = world_dir_override;
+  } else if (auto flight = ReadJsonFile((truth / "flight.json").string()); flight.ok()) {
+    if (const Json* w = flight->Find("world"); w && w->is_string() && !w->string().empty()) {
+      // Relative paths: to the flight directory, else to the working directory (the
+      // simulator records --world as given on its command line).
+      const fs::path p(w->string());
+      in.world_dir = (p.is_absolute() ? p : truth / p).lexically_normal().string();
+      if (!p.is_absolute() && !fs::is_directory(in.world_dir, ec) && fs::is_directory(p, ec)) {
+        in.world_dir = p.lexically_normal().string();
+      }
+    }
+  }
+  if (in.world_dir.empty() || !fs::is_directory(in.world_dir, ec)) {
+    in.notes.push_back(in.world_dir.empty()
+                           ? "no world directory (flight.json 'world' absent, no --world)"
+                           : "world directory not found: " + in.world_dir);
+    in.world_dir.clear();
+  }
+  const fs::path world(in.world_dir);
+  std::optional<GeodeticPoint> origin;
+  if (!in.world_dir.empty()) origin = OriginFromWorldJson((world / "world.json").string());
+  if (origin) {
+    in.origin = *origin;
+    in.origin_source = "world.json origin";
+  } else {
+    in.origin = in.truth_poses.front().position;
+    in.origin_source = "first ground-truth pose (world.json origin unavailable)";
+    in.notes.push_back(
+        "world.json origin unavailable: ENU anchored at the first ground-truth pose");
+  }
+  if (!in.world_dir.empty() && fs::is_directory(world / "ortho", ec)) {
+    for (const auto& entry : fs::directory_iterator(world / "ortho", ec)) {
+      const std::string ext = absl::AsciiStrToLower(entry.path().extension().string());
+      if (entry.is_regular_file() && (ext == ".tif" || ext == ".tiff")) {
+        in.ortho_paths.push_back(entry.path().string());
+      }
+    }
+    std::sort(in.ortho_paths.begin(), in.ortho_paths.end());
+  }
+  if (in.ortho_paths.empty())
+    in.notes.push_back("no orthophoto GeoTIFF: plots on a plain background");
+
+  LoadOptional((truth / "objects_truth.csv").string(), "object geolocation error", LoadTruthObjects,
+               in.truth_objects, in.notes);
+  if (FileExists((truth / "objects_truth_tracks.csv").string())) {
+    LoadOptional((truth / "objects_truth_tracks.csv").string(), "moving-object truth tracks",
+                 LoadTruthTracks, in.truth_tracks, in.notes);
+  }
+  // Marker truth: the world's surveyed markers.csv, else a markers_truth.csv in the flight.
+  std::string markers_truth = (truth / "markers_truth.csv").string();
+  if (!in.world_dir.empty() && !FileExists(markers_truth)) {
+    markers_truth = (world / "markers.csv").string();
+  }
+  LoadOptional(markers_truth, "marker truth, marker RMSE", LoadTruthMarkers, in.truth_markers,
+               in.notes);
+  LoadOptional((truth / "vo.csv").string(), "true VO scale, scale error", LoadVo, in.vo, in.notes);
+
+  LoadOptional((results / "poses.csv").string(), "fused trajectory metrics", LoadPoses,
+               in.fused_poses, in.notes);
+  LoadOptional((results / "poses_live.csv").string(), "live trajectory metrics", LoadPoses,
+               in.live_poses, in.notes);
+  LoadOptional((results / "objects.csv").string(), "object geolocation error", LoadObjects,
+               in.objects, in.notes);
+  LoadOptional((results / "object_observations.csv").string(),
+               "per-frame object error and cluster spread", LoadObservations, in.observations,
+               in.notes);
+  LoadOptional((results / "markers.csv").string(), "marker RMSE", LoadMarkers, in.markers,
+               in.notes);
+  LoadOptional((results / "place_recognition.csv").string(), "place-recognition precision/recall",
+               LoadPlaceRecognition, in.place_recognition, in.notes);
+  if (auto summary = ReadJsonFile((results / "summary.json").string()); summary.ok()) {
+    in.summary = *std::move(summary);
+  }
+  return in;
+}
+
+}  // namespace geoloc::eval

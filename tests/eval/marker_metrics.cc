@@ -1,0 +1,77 @@
+// Marker metrics (seed 002 Table 4).
+#include "tests/eval/marker_metrics.h"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+
+namespace geoloc::eval {
+
+MarkerMetrics EvaluateMarkers(const std::vector<TruthMarker>& truth,
+                              const std::vector<EstimatedMarker>& estimates,
+                              const LocalFrame& frame) {
+  MarkerMetrics m;
+  m.truth_markers = truth.size();
+  std::map<int, Eigen::Vector3d> true_enu, est_enu;
+  for (const TruthMarker& t : truth) true_enu[t.marker_id] = frame.ToEnu(t.position);
+  for (const EstimatedMarker& e : estimates) {
+    if (true_enu.count(e.marker_id) == 0) {
+      ++m.unmatched_estimates;
+      continue;
+    }
+    est_enu[e.marker_id] = frame.ToEnu(e.position);
+  }
+  if (!est_enu.empty()) m.origin_marker_id = est_enu.begin()->first;  // lowest estimated id
+  std::vector<double> x, y, z, dist;
+  double xy_sq = 0;
+  for (const auto& [id, est] : est_enu) {
+    MarkerErrorRow row;
+    row.marker_id = id;
+    row.error_enu = est - true_enu[id];
+    if (id != *m.origin_marker_id) {
+      const double d_est = (est - est_enu[*m.origin_marker_id]).norm();
+      const double d_true = (true_enu[id] - true_enu[*m.origin_marker_id]).norm();
+      row.distance_error_m = d_est - d_true;
+      dist.push_back(std::abs(*row.distance_error_m));
+    }
+    x.push_back(std::abs(row.error_enu.x()));
+    y.push_back(std::abs(row.error_enu.y()));
+    z.push_back(std::abs(row.error_enu.z()));
+    xy_sq += row.error_enu.head<2>().squaredNorm();
+    m.rows.push_back(row);
+  }
+  m.x_abs_m = ComputeStats(x);
+  m.y_abs_m = ComputeStats(y);
+  m.z_abs_m = ComputeStats(z);
+  m.distance_abs_m = ComputeStats(dist);
+  if (!m.rows.empty()) m.rmse_xy_m = std::sqrt(xy_sq / static_cast<double>(m.rows.size()));
+  return m;
+}
+
+Json MarkerMetricsToJson(const MarkerMetrics& m) {
+  Json j = Json::Object();
+  j.Set("truth_markers", m.truth_markers);
+  j.Set("estimated_markers", m.rows.size());
+  j.Set("unmatched_estimates", m.unmatched_estimates);
+  j.Set("origin_marker_id", m.origin_marker_id ? Json(*m.origin_marker_id) : Json());
+  const std::string none = "no estimated marker matches a true marker";
+  j.Set("x_abs_m", StatsToJson(m.x_abs_m, "m", none));
+  j.Set("y_abs_m", StatsToJson(m.y_abs_m, "m", none));
+  j.Set("z_abs_m", StatsToJson(m.z_abs_m, "m", none));
+  j.Set("distance_abs_m", StatsToJson(m.distance_abs_m, "m", "fewer than two estimated markers"));
+  j.Set("rmse_xy_m", m.rows.empty() ? Json() : Json(m.rmse_xy_m));
+  Json rows = Json::Array();
+  for (const MarkerErrorRow& r : m.rows) {
+    Json o = Json::Object();
+    o.Set("marker_id", r.marker_id);
+    o.Set("dx_m", r.error_enu.x());
+    o.Set("dy_m", r.error_enu.y());
+    o.Set("dz_m", r.error_enu.z());
+    o.Set("distance_error_m", r.distance_error_m ? Json(*r.distance_error_m) : Json());
+    rows.Push(std::move(o));
+  }
+  j.Set("markers", std::move(rows));
+  return j;
+}
+
+}  // namespace geoloc::eval
