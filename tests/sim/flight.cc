@@ -1,0 +1,221 @@
+// RunFlight: trajectory -> render -> VO / GNSS / attitude / detections / map points -> files.
+#include "tests/sim/flight.h"
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "absl/strings/str_format.h"
+#include "common/util/status_macros.h"
+#include "tests/sim/json_writer.h"
+#include "tests/sim/pose_util.h"
+#include "tests/sim/renderer.h"
+#include "tests/sim/trajectory.h"
+
+namespace geoloc::sim {
+namespace fs = std::filesystem;
+
+absl::Status FlightOptions::Validate() const {
+  if (out_dir.empty()) return absl::InvalidArgumentError("flight needs an output directory");
+  if (width < 16 || height < 16 || width > 8192 || height > 8192)
+    return absl::InvalidArgumentError("image size out of range");
+  if (supersample < 1 || supersample > 8) return absl::InvalidArgumentError("supersample in [1, 8]");
+  if (max_frames < 0) return absl::InvalidArgumentError("frames must be >= 0");
+  GEOLOC_RETURN_IF_ERROR(appearance.Validate());
+  GEOLOC_RETURN_IF_ERROR(vo.Validate());
+  GEOLOC_RETURN_IF_ERROR(gnss.Validate());
+  return detections.Validate();
+}
+
+void ApplyProfileDefaults(FlightOptions* o) {
+  if (o->profile == "street") {
+    o->vo.resets_per_km = 0.5;
+  } else if (o->profile == "long") {
+    o->vo.resets_per_km = 0.4;
+    o->gnss.denied = {{120, 220}};
+  } else if (o->profile == "transit") {
+    o->gnss.denied = {{8, 1000000}};
+  } else if (o->profile == "markers") {
+    o->vo.scale_drift_pct_per_100m = 1.0;
+  }
+}
+
+namespace {
+
+absl::Status Write(const fs::path& p, const std::string& s) {
+  std::ofstream f(p, std::ios::binary);
+  f << s;
+  return f ? absl::OkStatus() : absl::InternalError("cannot write " + p.string());
+}
+
+std::string Json(const FlightOptions& o, const ProfileInfo& info, int frames, const VoTrack& vo,
+                 const World& w) {
+  JsonWriter j(2);
+  j.BeginObject().Field("format", "geoloc-sim-flight/1").Field("profile", o.profile).Field("seed", o.seed)
+      .Field("world", o.world_dir).Field("world_seed", w.options.seed).Field("frames", frames)
+      .Field("frame_interval_s", info.frame_interval_s, 3).Field("speed_mps", info.speed_mps, 3)
+      .Field("camera_tilt_deg_below_horizon", info.tilt_deg, 3).Field("nominal_agl_m", info.nominal_agl_m, 2)
+      .Field("path_length_m", info.length_m, 2).Field("images", o.render)
+      .Field("body_axes", "x forward, y right, z down; attitude aerospace ZYX, yaw clockwise from north");
+  j.Key("vo").BeginObject().Field("scale_drift_pct_per_100m", o.vo.scale_drift_pct_per_100m, 4)
+      .Field("scale_walk_pct_per_sqrt100m", o.vo.scale_walk_pct_per_sqrt100m, 4)
+      .Field("rotation_walk_deg_per_sqrt100m", o.vo.rotation_walk_deg_per_sqrt100m, 4)
+      .Field("translation_noise", o.vo.translation_noise, 4).Field("resets_per_km", o.vo.resets_per_km, 4)
+      .Key("segments").BeginArray();
+  for (const VoSegment& s : vo.segments) {
+    const Eigen::Quaterniond& q = s.vo_from_enu.rotation;
+    j.BeginObject().Field("first_frame", s.first_frame).Field("initial_scale", s.vo_from_enu.scale, 6)
+        .Field("drift_sign", s.drift_sign, 0).Key("vo_from_enu_q_wxyz").BeginArray().Value(q.w(), 9)
+        .Value(q.x(), 9).Value(q.y(), 9).Value(q.z(), 9).EndArray().Key("vo_from_enu_t").BeginArray()
+        .Value(s.vo_from_enu.translation.x(), 4).Value(s.vo_from_enu.translation.y(), 4)
+        .Value(s.vo_from_enu.translation.z(), 4).EndArray().EndObject();
+  }
+  j.EndArray().EndObject();
+  j.Key("gnss").BeginObject().Field("mode", o.gnss.mode).Field("horizontal_noise_m", o.gnss.horizontal_noise_m, 3)
+      .Field("horizontal_bias_m", o.gnss.horizontal_bias_m, 3).Field("vertical_noise_m", o.gnss.vertical_noise_m, 3)
+      .Field("vertical_bias_m", o.gnss.vertical_bias_m, 3).Field("fault_max_m", o.gnss.fault_max_m, 3)
+      .Field("dropout_probability", o.gnss.dropout_probability, 4).Key("denied_frames").BeginArray();
+  for (const auto& [a, b] : o.gnss.denied) j.BeginArray().Value(a).Value(b).EndArray();
+  j.EndArray().EndObject();
+  const AppearanceOptions& a = o.appearance;
+  j.Key("appearance").BeginObject().Field("season", a.season, 3).Field("gain", a.gain, 3)
+      .Field("gamma", a.gamma, 3).Field("blue_gain", a.blue_gain, 3).Field("green_gain", a.green_gain, 3)
+      .Field("red_gain", a.red_gain, 3).Field("blur_sigma_px", a.blur_sigma_px, 3)
+      .Field("noise_sigma", a.noise_sigma, 3).Field("jpeg_quality", a.jpeg_quality).EndObject();
+  j.Key("detections").BeginObject().Field("box_sigma_px", o.detections.box_sigma_px, 3)
+      .Field("miss_probability", o.detections.miss_probability, 3)
+      .Field("false_positives_per_frame", o.detections.false_positives_per_frame, 3).EndObject();
+  j.EndObject();
+  return j.str() + "\n";
+}
+
+}  // namespace
+
+absl::Status RunFlight(const World& w, const FlightOptions& o) {
+  GEOLOC_RETURN_IF_ERROR(o.Validate());
+  ProfileInfo info;
+  GEOLOC_ASSIGN_OR_RETURN(std::vector<FlightPose> poses,
+                          MakeTrajectory(w, o.profile, o.seed, o.max_frames, &info));
+  const fs::path dir(o.out_dir);
+  std::error_code ec;
+  fs::create_directories(dir / "frames", ec);
+  if (ec) return absl::InternalError("cannot create " + o.out_dir);
+  Rng rng(o.seed * 0x9E3779B97F4A7C15ull + 12345);
+  Rng vo_rng = rng.Fork(1), gnss_rng = rng.Fork(2), det_rng = rng.Fork(3), mp_rng = rng.Fork(4),
+      img_rng = rng.Fork(5), att_rng = rng.Fork(6);
+  const CameraModel cam = CameraModel::Default(o.width, o.height);
+  GEOLOC_RETURN_IF_ERROR(Write(dir / "camera.yaml", cam.ToYaml()));
+  std::vector<Rigid3d> truth;
+  std::vector<double> times;
+  for (const FlightPose& p : poses) { truth.push_back(p.enu_from_cam); times.push_back(p.t_s); }
+  const VoTrack vo = SimulateVo(truth, o.vo, vo_rng);
+  // Ground texture margin: oblique views at the edges see beyond the world.
+  Scene scene(w, GroundStyle{o.appearance.season}, w.options.gsd_m, 100, o.render);
+  RenderOptions ro;
+  ro.supersample = o.supersample;
+  std::unique_ptr<Renderer> renderer;
+  if (o.render) renderer = std::make_unique<Renderer>(cam, ro);
+  std::string vo_csv = "# t tx ty tz qx qy qz qw segment  (vo_from_cam, TUM order; arbitrary scale)\n";
+  std::string gt_csv = "t,seq,latitude_deg,longitude_deg,height_m,east_m,north_m,up_m,qw,qx,qy,qz,agl_m\n";
+  std::string att_csv = "t,roll_deg,pitch_deg,yaw_deg,sigma_deg\n";
+  std::string det_csv = "t,track_id,class_name,x_min,y_min,x_max,y_max,score\n";
+  std::string mp_csv = "t,point_id,x,y,z,u,v\n";
+  std::map<int, std::vector<int>> seen_frames;  // vehicle index -> frames visible
+  int next_false_id = 100000, next_point_id = 1;
+  for (size_t i = 0; i < poses.size(); ++i) {
+    const FlightPose& p = poses[i];
+    const Rigid3d& pose = p.enu_from_cam;
+    scene.SetVehicles(p.t_s, false);
+    if (renderer) {
+      cv::Mat img = renderer->Render(scene, pose);
+      ApplyPostEffects(o.appearance, img_rng, &img);
+      const std::string name = absl::StrFormat("%06d.jpg", i + 1);
+      if (!cv::imwrite((dir / "frames" / name).string(), img, {cv::IMWRITE_JPEG_QUALITY, o.appearance.jpeg_quality}))
+        return absl::InternalError("cannot write frame " + name);
+    }
+    const Rigid3d& v = vo.vo_from_cam[i];
+    absl::StrAppendFormat(&vo_csv, "%.3f %.6f %.6f %.6f %.9f %.9f %.9f %.9f %d\n", p.t_s, v.translation.x(),
+                          v.translation.y(), v.translation.z(), v.rotation.x(), v.rotation.y(),
+                          v.rotation.z(), v.rotation.w(), vo.segment[i]);
+    const GeodeticPoint g = w.frame.ToGeodetic(pose.translation);
+    const Eigen::Quaterniond& q = pose.rotation;
+    absl::StrAppendFormat(&gt_csv, "%.3f,%d,%.9f,%.9f,%.4f,%.4f,%.4f,%.4f,%.9f,%.9f,%.9f,%.9f,%.3f\n", p.t_s,
+                          static_cast<int>(i + 1), g.latitude_deg, g.longitude_deg, g.height_m,
+                          pose.translation.x(), pose.translation.y(), pose.translation.z(), q.w(), q.x(),
+                          q.y(), q.z(), p.agl_m);
+    const double s = o.attitude_sigma_deg;
+    double yaw = RadToDeg(p.attitude_rad.z()) + att_rng.Normal(0, s);
+    yaw = std::fmod(yaw + 360.0, 360.0);
+    absl::StrAppendFormat(&att_csv, "%.3f,%.4f,%.4f,%.4f,%.3f\n", p.t_s,
+                          RadToDeg(p.attitude_rad.x()) + att_rng.Normal(0, s),
+                          RadToDeg(p.attitude_rad.y()) + att_rng.Normal(0, s), yaw, s);
+    std::vector<int> visible;
+    for (const Detection& d : SimulateDetections(scene, cam, pose, o.detections, det_rng, &next_false_id, &visible)) {
+      absl::StrAppendFormat(&det_csv, "%.3f,%d,%s,%.2f,%.2f,%.2f,%.2f,%.3f\n", p.t_s, d.track_id, d.class_name,
+                            d.box.x, d.box.y, d.box.x + d.box.width, d.box.y + d.box.height, d.score);
+    }
+    for (int vi : visible) seen_frames[vi].push_back(static_cast<int>(i));
+    // Map points: scene points on a jittered grid, in the frame's VO frame.
+    const int gx = std::max(1, static_cast<int>(std::round(std::sqrt(o.map_points_per_frame * 4.0 / 3.0))));
+    const int gy = std::max(1, o.map_points_per_frame / gx);
+    for (int a = 0; a < gy; ++a) {
+      for (int b = 0; b < gx; ++b) {
+        const double u = (b + mp_rng.Uniform(0.1, 0.9)) * cam.width / gx - 0.5;
+        const double vv = (a + mp_rng.Uniform(0.1, 0.9)) * cam.height / gy - 0.5;
+        const Eigen::Vector3d d = (pose.rotation * cam.PixelRay(u, vv)).normalized();
+        const RayHit hit = scene.CastRay(pose.translation, d, 300);
+        if (hit.kind == HitKind::kSky) continue;
+        const Eigen::Vector3d x = vo.ToVo(static_cast<int>(i), pose, hit.point);
+        absl::StrAppendFormat(&mp_csv, "%.3f,%d,%.6f,%.6f,%.6f,%.3f,%.3f\n", p.t_s, next_point_id++, x.x(), x.y(),
+                              x.z(), u + mp_rng.Normal(0, o.map_point_sigma_px),
+                              vv + mp_rng.Normal(0, o.map_point_sigma_px));
+      }
+    }
+  }
+  // GNSS.
+  std::vector<Eigen::Vector3d> truth_xyz;
+  std::string gnss_csv = "t,latitude_deg,longitude_deg,height_m,horizontal_sigma_m,vertical_sigma_m\n";
+  for (const GnssFix& f : SimulateGnss(times, o.gnss, gnss_rng)) {
+    const GeodeticPoint g = w.frame.ToGeodetic(truth[f.frame].translation + f.error_enu);
+    absl::StrAppendFormat(&gnss_csv, "%.3f,%.9f,%.9f,%.3f,%.3f,%.3f\n", times[f.frame], g.latitude_deg,
+                          g.longitude_deg, g.height_m, o.gnss.ReportedHorizontalSigma(),
+                          o.gnss.ReportedVerticalSigma());
+  }
+  // Object truth: every vehicle seen at least once; moving ones at their middle visible frame.
+  std::string obj_csv = "track_id,class_name,latitude_deg,longitude_deg,height_m,east_m,north_m,up_m,moving\n";
+  std::string tracks_csv = "t,track_id,latitude_deg,longitude_deg,height_m,east_m,north_m\n";
+  auto ground_point = [&](const Vehicle& v, double t) {
+    Eigen::Vector2d xy;
+    double yaw;
+    v.PoseAt(t, &xy, &yaw);
+    return Eigen::Vector3d(xy.x(), xy.y(), w.terrain.Height(xy.x(), xy.y()));
+  };
+  for (const auto& [vi, frames] : seen_frames) {
+    const Vehicle& v = w.vehicles[vi];
+    const Eigen::Vector3d e = ground_point(v, times[frames[frames.size() / 2]]);
+    const GeodeticPoint g = w.frame.ToGeodetic(e);
+    absl::StrAppendFormat(&obj_csv, "%d,%s,%.9f,%.9f,%.4f,%.4f,%.4f,%.4f,%d\n", v.id, v.class_name, g.latitude_deg,
+                          g.longitude_deg, g.height_m, e.x(), e.y(), e.z(), v.moving ? 1 : 0);
+    if (!v.moving) continue;
+    for (int f : frames) {
+      const Eigen::Vector3d te = ground_point(v, times[f]);
+      const GeodeticPoint tg = w.frame.ToGeodetic(te);
+      absl::StrAppendFormat(&tracks_csv, "%.3f,%d,%.9f,%.9f,%.4f,%.4f,%.4f\n", times[f], v.id, tg.latitude_deg,
+                            tg.longitude_deg, tg.height_m, te.x(), te.y());
+    }
+  }
+  GEOLOC_RETURN_IF_ERROR(Write(dir / "vo.csv", vo_csv));
+  GEOLOC_RETURN_IF_ERROR(Write(dir / "gnss.csv", gnss_csv));
+  GEOLOC_RETURN_IF_ERROR(Write(dir / "attitude.csv", att_csv));
+  GEOLOC_RETURN_IF_ERROR(Write(dir / "detections.csv", det_csv));
+  GEOLOC_RETURN_IF_ERROR(Write(dir / "map_points.csv", mp_csv));
+  GEOLOC_RETURN_IF_ERROR(Write(dir / "groundtruth.csv", gt_csv));
+  GEOLOC_RETURN_IF_ERROR(Write(dir / "objects_truth.csv", obj_csv));
+  GEOLOC_RETURN_IF_ERROR(Write(dir / "objects_truth_tracks.csv", tracks_csv));
+  return Write(dir / "flight.json", Json(o, info, static_cast<int>(poses.size()), vo, w));
+}
+
+}  // namespace geoloc::sim

@@ -1,0 +1,288 @@
+// Ground and facade shading: analytic classification in the city frame plus value noise.
+#include "tests/sim/ground_shader.h"
+
+#include <algorithm>
+#include <cmath>
+#include <thread>
+#include <vector>
+
+#include "tests/sim/random.h"
+
+namespace geoloc::sim {
+namespace {
+
+cv::Vec3f Mix(const cv::Vec3f& a, const cv::Vec3f& b, double t) {
+  const float f = static_cast<float>(std::clamp(t, 0.0, 1.0));
+  return a * (1 - f) + b * f;
+}
+
+double Frac(double x, double period) { return x / period - std::floor(x / period); }
+
+const cv::Vec3f kWhite(222, 226, 228);
+
+cv::Vec3f Grass(double x, double y, double season, uint64_t seed) {
+  const double n1 = Fbm(x, y, 0.04, 3, seed + 1), n2 = Fbm(x, y, 0.6, 3, seed + 2);
+  const cv::Vec3f a = Mix({62, 132, 72}, {60, 150, 160}, season);
+  const cv::Vec3f b = Mix({48, 108, 88}, {55, 115, 140}, season);
+  return Mix(a, b, n1) * static_cast<float>(0.8 + 0.4 * n2);
+}
+
+cv::Vec3f Asphalt(double x, double y, uint64_t seed, float base) {
+  const double n = Fbm(x, y, 0.08, 2, seed + 3), g = ValueNoise(x * 4, y * 4, seed + 4);
+  const float v = static_cast<float>(base * (0.85 + 0.25 * n + 0.12 * g));
+  return {v, v, v * 1.03f};
+}
+
+// Trees on a jittered 9 m lattice; returns true and the canopy colour when (x, y) is inside one.
+bool Tree(double x, double y, double season, uint64_t seed, double density, cv::Vec3f* out) {
+  const double cell = 9.0;
+  const int64_t ix = static_cast<int64_t>(std::floor(x / cell));
+  const int64_t iy = static_cast<int64_t>(std::floor(y / cell));
+  for (int64_t dy = -1; dy <= 1; ++dy) {
+    for (int64_t dx = -1; dx <= 1; ++dx) {
+      if (Hash2(ix + dx, iy + dy, seed + 10) > density) continue;
+      const double cx = (ix + dx + 0.2 + 0.6 * Hash2(ix + dx, iy + dy, seed + 11)) * cell;
+      const double cy = (iy + dy + 0.2 + 0.6 * Hash2(ix + dx, iy + dy, seed + 12)) * cell;
+      const double r = 2.0 + 2.0 * Hash2(ix + dx, iy + dy, seed + 13);
+      const double d = std::hypot(x - cx, y - cy);
+      const double wobble = 0.5 * (ValueNoise(x * 1.5, y * 1.5, seed + 14) - 0.5);
+      if (d < r + wobble) {
+        const double shade = 0.65 + 0.35 * (1 - d / r) + 0.25 * ValueNoise(x * 3, y * 3, seed + 15);
+        *out = Mix({38, 92, 45}, {30, 95, 170}, season) * static_cast<float>(shade);
+        return true;
+      }
+    }
+  }
+  return false;
+}
+
+cv::Vec3f Roof(const World& w, const Building& b, const Eigen::Vector2d& c, uint64_t seed) {
+  const Eigen::Vector2d lo = c - b.min_city, hi = b.max_city - c;
+  const double edge = std::min({lo.x(), lo.y(), hi.x(), hi.y()});
+  const Eigen::Vector2d size = b.max_city - b.min_city;
+  const double n = Fbm(c.x(), c.y(), 1.5, 2, seed + 20);
+  if (edge < 0.45) return cv::Vec3f(175, 178, 180) * static_cast<float>(0.9 + 0.2 * n);  // parapet
+  cv::Vec3f col = b.roof_bgr * static_cast<float>(0.82 + 0.36 * n);
+  switch (b.roof) {
+    case RoofStyle::kTiles: {
+      const bool along_x = size.x() > size.y();
+      const double across = along_x ? c.y() : c.x();
+      const double mid = along_x ? 0.5 * (b.min_city.y() + b.max_city.y())
+                                 : 0.5 * (b.min_city.x() + b.max_city.x());
+      if (std::abs(across - mid) < 0.25) return cv::Vec3f(40, 50, 100);  // ridge
+      const float side = across > mid ? 1.0f : 0.8f;
+      col *= side * static_cast<float>(Frac(across, 0.4) < 0.15 ? 0.7 : 1.0);
+      break;
+    }
+    case RoofStyle::kMembrane: {
+      const int64_t ix = static_cast<int64_t>(std::floor(lo.x() / 6)), iy = static_cast<int64_t>(std::floor(lo.y() / 6));
+      if (Hash2(ix + b.id * 97, iy, seed + 21) < 0.35 && Frac(lo.x(), 6) < 0.3 && Frac(lo.y(), 6) < 0.25)
+        return cv::Vec3f(185, 188, 190) * static_cast<float>(Frac(lo.x(), 6) < 0.04 ? 0.6 : 1.0);
+      break;
+    }
+    case RoofStyle::kHelipad: {
+      const Eigen::Vector2d m = 0.5 * (b.min_city + b.max_city);
+      const double s = 0.5 * std::min(size.x(), size.y());
+      const Eigen::Vector2d d = c - m;
+      const double r = d.norm();
+      if (std::abs(r - 0.75 * s) < 0.45) return cv::Vec3f(40, 200, 235);  // yellow ring
+      const double h = 0.35 * s;
+      const bool bar = std::abs(std::abs(d.x()) - 0.6 * h) < 0.18 * h && std::abs(d.y()) < h;
+      const bool cross = std::abs(d.y()) < 0.15 * h && std::abs(d.x()) < 0.6 * h;
+      if (bar || cross) return kWhite;
+      break;
+    }
+    case RoofStyle::kGreen:
+      col *= static_cast<float>(0.8 + 0.4 * Fbm(c.x(), c.y(), 0.9, 2, seed + 22));
+      break;
+    default:
+      break;
+  }
+  (void)w;
+  return col;
+}
+
+cv::Vec3f BlockSurface(const World& w, const Block& blk, const Eigen::Vector2d& c, double season,
+                       uint64_t seed) {
+  const Eigen::Vector2d lo = c - blk.min_city;
+  cv::Vec3f tree;
+  switch (blk.type) {
+    case BlockType::kBuildings: {
+      for (int bi : blk.buildings) {
+        const Building& b = w.buildings[bi];
+        if (c.x() >= b.min_city.x() && c.x() <= b.max_city.x() && c.y() >= b.min_city.y() &&
+            c.y() <= b.max_city.y())
+          return Roof(w, b, c, seed);
+      }
+      if (Tree(c.x(), c.y(), season, seed, 0.25, &tree)) return tree;
+      const double n = Fbm(c.x(), c.y(), 0.15, 3, seed + 30);
+      if (n > 0.55) return Grass(c.x(), c.y(), season, seed);
+      return cv::Vec3f(150, 158, 165) * static_cast<float>(0.85 + 0.3 * ValueNoise(c.x() * 2, c.y() * 2, seed + 31));
+    }
+    case BlockType::kPark: {
+      const Eigen::Vector2d size = blk.max_city - blk.min_city;
+      const double diag = std::abs(lo.x() * size.y() - lo.y() * size.x()) / size.norm();
+      const double wave = 3.0 * std::sin(lo.x() * 0.08);
+      if (diag < 1.3 || std::abs(lo.y() - 0.5 * size.y() - wave) < 1.1)
+        return cv::Vec3f(150, 178, 195) * static_cast<float>(0.85 + 0.3 * ValueNoise(c.x() * 3, c.y() * 3, seed + 40));
+      if (Tree(c.x(), c.y(), season, seed, 0.55, &tree)) return tree;
+      return Grass(c.x(), c.y(), season, seed);
+    }
+    case BlockType::kParking: {
+      cv::Vec3f a = Asphalt(c.x(), c.y(), seed, 72);
+      const double v = std::fmod(lo.y(), 16.0);
+      const bool bay_row = v < 5.0 || v > 11.0;
+      if (bay_row && Frac(lo.x(), 2.5) < 0.05) return kWhite * 0.9f;
+      if (std::abs(v - 5.0) < 0.06 || std::abs(v - 11.0) < 0.06) return kWhite * 0.85f;
+      return a;
+    }
+    case BlockType::kPlaza: {
+      const int64_t ix = static_cast<int64_t>(std::floor(c.x() / 0.6)), iy = static_cast<int64_t>(std::floor(c.y() / 0.6));
+      if (Frac(c.x(), 0.6) < 0.06 || Frac(c.y(), 0.6) < 0.06) return cv::Vec3f(115, 120, 125);
+      const double h = Hash2(ix, iy, seed + 50);
+      const double big = Fbm(c.x(), c.y(), 0.1, 2, seed + 51);
+      return cv::Vec3f(150, 165, 182) * static_cast<float>(0.75 + 0.3 * h + 0.2 * big);
+    }
+    case BlockType::kWater: {
+      const double edge = std::min({lo.x(), lo.y(), blk.max_city.x() - c.x(), blk.max_city.y() - c.y()});
+      if (edge < 2.0) return cv::Vec3f(140, 150, 155) * static_cast<float>(0.8 + 0.4 * ValueNoise(c.x() * 2, c.y() * 2, seed + 60));
+      const double r = Fbm(c.x() + 0.3 * c.y(), c.y(), 0.35, 3, seed + 61);
+      return cv::Vec3f(115, 88, 45) * static_cast<float>(0.85 + 0.3 * r);
+    }
+    default:
+      break;
+  }
+  // Fields outside the city: 40 m patches of crops with furrows.
+  const int64_t ix = static_cast<int64_t>(std::floor(c.x() / 40)), iy = static_cast<int64_t>(std::floor(c.y() / 40));
+  const double h = Hash2(ix, iy, seed + 70);
+  const cv::Vec3f crop = h < 0.33 ? cv::Vec3f(70, 140, 120) : h < 0.66 ? cv::Vec3f(80, 160, 175) : cv::Vec3f(50, 105, 75);
+  const double furrow = 0.85 + 0.15 * std::sin((h > 0.5 ? c.x() : c.y()) * 4.0);
+  return Mix(crop, Grass(c.x(), c.y(), season, seed), 0.3) * static_cast<float>(furrow);
+}
+
+}  // namespace
+
+cv::Vec3f ShadeGround(const World& w, double east, double north, const GroundStyle& style) {
+  const uint64_t seed = w.options.seed * 7919 + 1;
+  const Eigen::Vector2d c = w.ToCity({east, north});
+  const double season = style.season;
+  cv::Vec3f out;
+  bool done = false;
+  for (const Landmark& l : w.landmarks) {
+    if (l.kind != "roundabout") continue;
+    const Eigen::Vector2d lc = w.ToCity(l.center_enu.head<2>());
+    const double r = (c - lc).norm();
+    if (r > l.radius_m) continue;
+    const double island = l.radius_m - 4.5;
+    if (r < island - 0.3) {
+      out = Frac(std::atan2(c.y() - lc.y(), c.x() - lc.x()), M_PI / 6) < 0.5 && r > 0.5 * island
+                ? cv::Vec3f(80, 60, 200) : Grass(c.x(), c.y(), season, seed);
+    } else if (r < island) {
+      out = kWhite;
+    } else {
+      out = Asphalt(c.x(), c.y(), seed, 88);
+      if (std::abs(r - island - 2.3) < 0.08 && Frac(std::atan2(c.y() - lc.y(), c.x() - lc.x()) * r, 3.0) < 0.5)
+        out = kWhite;
+    }
+    done = true;
+    break;
+  }
+  if (!done) {
+    auto nearest = [](const std::vector<Road>& roads, double v) {
+      const Road* best = &roads[0];
+      for (const Road& r : roads) if (std::abs(r.pos_m - v) < std::abs(best->pos_m - v)) best = &r;
+      return best;
+    };
+    const Road* rx = nearest(w.roads_x, c.x());
+    const Road* ry = nearest(w.roads_y, c.y());
+    const double dx = c.x() - rx->pos_m, dy = c.y() - ry->pos_m;
+    const double hx = 0.5 * rx->width_m, hy = 0.5 * ry->width_m;
+    const bool on_x = std::abs(dx) < hx, on_y = std::abs(dy) < hy;
+    if (on_x || on_y) {
+      out = Asphalt(c.x(), c.y(), seed, 88);
+      if (on_x && on_y) {
+      } else {
+        // Along-road coordinate a, across coordinate d, distance to crossing edge e.
+        const double a = on_x ? c.y() : c.x(), d = on_x ? dx : dy, h = on_x ? hx : hy;
+        const double e = on_x ? std::abs(dy) - hy : std::abs(dx) - hx;
+        if (e > 0.8 && e < 4.0) {
+          if (Frac(d + h, 1.0) < 0.5 && std::abs(d) < h - 0.3) out = kWhite;  // zebra crossing
+        } else if (e >= 4.0) {
+          if (std::abs(d) < 0.12 && Frac(a, 6.0) < 0.5) out = kWhite;  // dashed centre line
+          if (std::abs(std::abs(d) - (h - 0.45)) < 0.11) out = kWhite;   // edge lines
+        }
+      }
+    } else if (std::abs(dx) < hx + w.sidewalk_m || std::abs(dy) < hy + w.sidewalk_m) {
+      const double kerb = std::min(std::abs(dx) - hx, std::abs(dy) - hy);
+      if (kerb >= 0 && kerb < 0.25) {
+        out = cv::Vec3f(195, 198, 200);
+      } else if (Frac(c.x(), 0.5) < 0.05 || Frac(c.y(), 0.5) < 0.05) {
+        out = cv::Vec3f(135, 140, 142);
+      } else {
+        out = cv::Vec3f(168, 174, 178) * static_cast<float>(0.9 + 0.2 * ValueNoise(c.x() * 2, c.y() * 2, seed + 80));
+      }
+    } else {
+      const Block* blk = w.BlockAt(c);
+      static const Block kOutside{};
+      out = BlockSurface(w, blk ? *blk : kOutside, c, season, seed);
+    }
+  }
+  const double grain = 0.93 + 0.14 * ValueNoise(c.x() * 1.7, c.y() * 1.7, seed + 90);
+  out *= static_cast<float>(grain);
+  for (int k = 0; k < 3; ++k) out[k] = std::clamp(out[k], 0.f, 255.f);
+  return out;
+}
+
+cv::Vec3f ShadeFacade(const World& w, const Building& b, double u, double z, int face) {
+  const uint64_t seed = w.options.seed * 7919 + 2 + 31 * b.id + face;
+  const double floor_h = 3.2;
+  const double top = b.height_m;
+  cv::Vec3f wall = b.wall_bgr * static_cast<float>(0.88 + 0.2 * Fbm(u, z, 0.7, 2, seed));
+  if (z > top - 0.6) return wall * 0.8f;
+  if (z < 0.25) return cv::Vec3f(90, 95, 100);
+  if (b.shops && z < floor_h) {
+    if (z > 2.65 && z < 3.05) {
+      const int64_t k = static_cast<int64_t>(std::floor(u / 5.0));
+      const double h = Hash2(k, b.id, seed + 3);
+      static const cv::Vec3f signs[] = {{40, 40, 200}, {200, 120, 30}, {40, 180, 220}, {60, 160, 60}, {230, 230, 230}};
+      return signs[static_cast<int>(h * 5)];
+    }
+    if (z > 0.3 && z < 2.55 && Frac(u, 5.0) > 0.1) {
+      return cv::Vec3f(75, 65, 55) * static_cast<float>(0.8 + 0.5 * ValueNoise(u * 0.7, z * 2, seed + 4));
+    }
+    return wall * 0.75f;
+  }
+  const double fu = Frac(u, 2.6), fz = Frac(z, floor_h);
+  if (fu > 0.22 && fu < 0.78 && fz > 0.28 && fz < 0.76) {
+    const int64_t wi = static_cast<int64_t>(std::floor(u / 2.6)), wz = static_cast<int64_t>(std::floor(z / floor_h));
+    const double lit = Hash2(wi, wz, seed + 5);
+    const double grad = 0.8 + 0.3 * (fz - 0.28);
+    return cv::Vec3f(95 + 60 * lit, 80 + 40 * lit, 60 + 20 * lit) * static_cast<float>(grad);
+  }
+  if (fu > 0.18 && fu < 0.82 && fz > 0.24 && fz < 0.80) return cv::Vec3f(200, 205, 210);  // frame
+  return wall;
+}
+
+cv::Mat RasterizeGround(const World& w, double min_east, double max_north, double gsd, int width,
+                        int height, const GroundStyle& style) {
+  cv::Mat out(height, width, CV_8UC3);
+  const int threads = std::max(1u, std::thread::hardware_concurrency());
+  std::vector<std::thread> pool;
+  for (int t = 0; t < threads; ++t) {
+    pool.emplace_back([&, t] {
+      for (int r = t; r < height; r += threads) {
+        cv::Vec3b* row = out.ptr<cv::Vec3b>(r);
+        const double n = max_north - (r + 0.5) * gsd;
+        for (int c = 0; c < width; ++c) {
+          const cv::Vec3f v = ShadeGround(w, min_east + (c + 0.5) * gsd, n, style);
+          row[c] = cv::Vec3b(cv::saturate_cast<uchar>(v[0]), cv::saturate_cast<uchar>(v[1]),
+                             cv::saturate_cast<uchar>(v[2]));
+        }
+      }
+    });
+  }
+  for (auto& th : pool) th.join();
+  return out;
+}
+
+}  // namespace geoloc::sim

@@ -1,0 +1,36 @@
+// Per-pixel ray-casting renderer: for each (supersampled) pixel the undistorted camera ray is
+// cast into a Scene and shaded, then averaged (box filter) for anti-aliasing. Distortion is
+// exact because rays come from CameraModel::PixelRay. Deterministic; rows run in parallel.
+#pragma once
+
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include "common/geometry/rigid3.h"
+#include "tests/sim/camera_model.h"
+#include "tests/sim/scene.h"
+
+namespace geoloc::sim {
+
+struct RenderOptions {
+  int supersample = 2;           // samples per pixel along each axis
+  double max_distance_m = 2500;  // rays beyond this see the sky
+  int threads = 0;               // 0 = hardware concurrency
+};
+
+class Renderer {
+ public:
+  Renderer(const CameraModel& camera, const RenderOptions& options);
+  // BGR image (CV_8UC3) of `scene` seen by a camera at `enu_from_cam`.
+  cv::Mat Render(const Scene& scene, const Rigid3d& enu_from_cam) const;
+  const CameraModel& camera() const { return camera_; }
+
+ private:
+  CameraModel camera_;
+  RenderOptions options_;
+  std::vector<Eigen::Vector3d> rays_;  // unit rays in camera coordinates, subsample order
+};
+
+}  // namespace geoloc::sim

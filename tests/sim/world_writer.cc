@@ -1,0 +1,387 @@
+// WriteWorld: world.json, ortho tiles, DEM, markers, landmarks, street view.
+#include "tests/sim/world_writer.h"
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <thread>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <yaml-cpp/yaml.h>
+
+#include "common/geo/crs_transform.h"
+#include "common/util/status_macros.h"
+#include "tests/sim/geotiff.h"
+#include "tests/sim/ground_shader.h"
+#include "tests/sim/json_writer.h"
+#include "tests/sim/pose_util.h"
+#include "tests/sim/random.h"
+#include "tests/sim/renderer.h"
+
+namespace geoloc::sim {
+namespace fs = std::filesystem;
+
+UtmPixelToEnu::UtmPixelToEnu(const World& w, double e0, double n0, double gsd, int width,
+                             int height, int step)
+    : step_(step), nx_(width / step + 2), ny_(height / step + 2) {
+  nodes_.resize(static_cast<size_t>(nx_) * ny_);
+  for (int j = 0; j < ny_; ++j) {
+    for (int i = 0; i < nx_; ++i) {
+      UtmPoint u{w.utm_zone, w.utm_north, e0 + i * step * gsd, n0 - j * step * gsd,
+                 w.options.origin.height_m};
+      const GeodeticPoint g = FromUtm(u).value();
+      nodes_[static_cast<size_t>(j) * nx_ + i] = w.frame.ToEnu(g).head<2>();
+    }
+  }
+}
+
+Eigen::Vector2d UtmPixelToEnu::At(double col, double row) const {
+  const double fx = std::clamp(col / step_, 0.0, nx_ - 1.000001);
+  const double fy = std::clamp(row / step_, 0.0, ny_ - 1.000001);
+  const int i = static_cast<int>(fx), j = static_cast<int>(fy);
+  const double ax = fx - i, ay = fy - j;
+  const Eigen::Vector2d* r0 = &nodes_[static_cast<size_t>(j) * nx_ + i];
+  const Eigen::Vector2d* r1 = r0 + nx_;
+  return (1 - ay) * ((1 - ax) * r0[0] + ax * r0[1]) + ay * ((1 - ax) * r1[0] + ax * r1[1]);
+}
+
+namespace {
+
+struct UtmBox {
+  double min_e, max_n, gsd;
+  int width, height;
+};
+
+UtmBox UtmBounds(const World& w, double margin_m, double gsd) {
+  double min_e = 1e18, max_e = -1e18, min_n = 1e18, max_n = -1e18;
+  const double h = w.half_m() + margin_m;
+  for (int k = 0; k <= 16; ++k) {
+    const double s = -h + 2 * h * k / 16.0;
+    const Eigen::Vector2d edge[4] = {{s, -h}, {s, h}, {-h, s}, {h, s}};
+    for (const Eigen::Vector2d& p : edge) {
+      const UtmPoint u = ToUtm(w.frame.ToGeodetic({p.x(), p.y(), 0})).value();
+      min_e = std::min(min_e, u.easting_m); max_e = std::max(max_e, u.easting_m);
+      min_n = std::min(min_n, u.northing_m); max_n = std::max(max_n, u.northing_m);
+    }
+  }
+  UtmBox b;
+  b.gsd = gsd;
+  b.min_e = std::floor(min_e / gsd) * gsd;
+  b.max_n = std::ceil(max_n / gsd) * gsd;
+  b.width = static_cast<int>(std::ceil((max_e - b.min_e) / gsd));
+  b.height = static_cast<int>(std::ceil((b.max_n - min_n) / gsd));
+  return b;
+}
+
+cv::Point2f UtmPixel(const World& w, const UtmBox& box, const Eigen::Vector3d& enu) {
+  const UtmPoint u = ToUtm(w.frame.ToGeodetic(enu)).value();
+  return cv::Point2f(static_cast<float>((u.easting_m - box.min_e) / box.gsd),
+                     static_cast<float>((box.max_n - u.northing_m) / box.gsd));
+}
+
+void WriteGeo(JsonWriter& j, const World& w, const Eigen::Vector3d& enu) {
+  const GeodeticPoint g = w.frame.ToGeodetic(enu);
+  j.BeginObject().Field("latitude_deg", g.latitude_deg, 9).Field("longitude_deg", g.longitude_deg, 9)
+      .Field("height_m", g.height_m, 3).Key("enu").BeginArray().Value(enu.x(), 3).Value(enu.y(), 3)
+      .Value(enu.z(), 3).EndArray().EndObject();
+}
+
+void WritePolygon(JsonWriter& j, const World& w, const std::vector<Eigen::Vector2d>& enu_xy) {
+  j.BeginArray();
+  for (const auto& p : enu_xy) {
+    const GeodeticPoint g = w.frame.ToGeodetic({p.x(), p.y(), w.terrain.Height(p.x(), p.y())});
+    j.BeginArray().Value(g.latitude_deg, 9).Value(g.longitude_deg, 9).Value(p.x(), 3)
+        .Value(p.y(), 3).EndArray();
+  }
+  j.EndArray();
+}
+
+std::string WorldJson(const World& w, const UtmBox& ortho, int tile_px, const UtmBox& dem) {
+  JsonWriter j(2);
+  const WorldOptions& o = w.options;
+  j.BeginObject().Field("format", "geoloc-sim-world/1");
+  j.Key("generator").BeginObject().Field("seed", o.seed).Field("size_m", o.size_m, 3)
+      .Field("gsd_m", o.gsd_m, 4).Field("origin_latitude_deg", o.origin.latitude_deg, 9)
+      .Field("origin_longitude_deg", o.origin.longitude_deg, 9)
+      .Field("origin_height_m", o.origin.height_m, 4).Field("relief_m", o.relief_m, 4)
+      .Field("streetview_spacing_m", o.streetview_spacing_m, 3)
+      .Field("reference_vehicles_removed", o.reference_vehicles_removed, 4).EndObject();
+  j.Key("origin").BeginObject().Field("latitude_deg", o.origin.latitude_deg, 9)
+      .Field("longitude_deg", o.origin.longitude_deg, 9).Field("height_m", o.origin.height_m, 4)
+      .EndObject();
+  j.Field("frame", "ENU at origin (GeographicLib LocalCartesian); heights WGS84 ellipsoidal");
+  j.Field("utm_zone", w.utm_zone).Field("utm_north", w.utm_north)
+      .Field("epsg", UtmEpsg(w.utm_zone, w.utm_north)).Field("size_m", o.size_m, 3)
+      .Field("city_rotation_deg", RadToDeg(w.city_rotation_rad), 6);
+  j.Key("ortho").BeginObject().Field("gsd_m", ortho.gsd, 4).Field("min_easting_m", ortho.min_e, 3)
+      .Field("max_northing_m", ortho.max_n, 3).Field("width_px", ortho.width)
+      .Field("height_px", ortho.height).Field("tile_px", tile_px)
+      .Field("vehicles", "reference-time parked vehicles painted in").EndObject();
+  j.Key("dem").BeginObject().Field("file", "dem.tif").Field("spacing_m", dem.gsd, 3)
+      .Field("heights", "WGS84 ellipsoidal, metres").EndObject();
+  j.Key("roads").BeginArray();
+  for (int axis = 0; axis < 2; ++axis) {
+    const auto& roads = axis == 0 ? w.roads_x : w.roads_y;
+    for (size_t i = 0; i < roads.size(); ++i) {
+      const double e = 1.5 * w.half_m();
+      const Eigen::Vector2d a = axis == 0 ? Eigen::Vector2d(roads[i].pos_m, -e) : Eigen::Vector2d(-e, roads[i].pos_m);
+      const Eigen::Vector2d b = axis == 0 ? Eigen::Vector2d(roads[i].pos_m, e) : Eigen::Vector2d(e, roads[i].pos_m);
+      j.BeginObject().Field("id", static_cast<int>(axis * 1000 + i)).Field("width_m", roads[i].width_m, 2);
+      j.Key("centerline");
+      WritePolygon(j, w, {w.FromCity(a), w.FromCity(b)});
+      j.EndObject();
+    }
+  }
+  j.EndArray();
+  j.Key("areas").BeginArray();
+  for (const Block& b : w.blocks) {
+    if (b.type == BlockType::kOutside) continue;
+    j.BeginObject().Field("type", BlockTypeName(b.type)).Key("polygon");
+    WritePolygon(j, w, {w.FromCity(b.min_city), w.FromCity({b.max_city.x(), b.min_city.y()}),
+                        w.FromCity(b.max_city), w.FromCity({b.min_city.x(), b.max_city.y()})});
+    j.EndObject();
+  }
+  j.EndArray();
+  static const char* roofs[] = {"gravel", "tiles", "membrane", "green", "helipad"};
+  j.Key("buildings").BeginArray();
+  for (const Building& b : w.buildings) {
+    const auto fp = w.Footprint(b);
+    const Eigen::Vector2d c = w.FromCity(0.5 * (b.min_city + b.max_city));
+    j.BeginObject().Field("id", b.id).Field("height_m", b.height_m, 2)
+        .Field("ground_height_m", w.frame.ToGeodetic({c.x(), c.y(), b.top_z - b.height_m}).height_m, 3)
+        .Field("roof_height_m", w.frame.ToGeodetic({c.x(), c.y(), b.top_z}).height_m, 3)
+        .Field("roof", roofs[static_cast<int>(b.roof)]).Field("shops", b.shops).Key("footprint");
+    WritePolygon(j, w, {fp.begin(), fp.end()});
+    j.EndObject();
+  }
+  j.EndArray();
+  j.Key("vehicles").BeginArray();
+  for (const Vehicle& v : w.vehicles) {
+    if (!w.InWorld(v.start_xy, 90) && !v.moving) continue;
+    j.BeginObject().Field("id", v.id).Field("class_name", v.class_name).Field("moving", v.moving)
+        .Field("in_reference", v.in_reference).Field("length_m", v.length_m, 2)
+        .Field("width_m", v.width_m, 2).Field("height_m", v.height_m, 2)
+        .Field("heading_deg", RadToDeg(YawOfDirection(v.dir)), 4);
+    j.Key(v.moving ? "track_start" : "position");
+    WriteGeo(j, w, {v.start_xy.x(), v.start_xy.y(), w.terrain.Height(v.start_xy.x(), v.start_xy.y())});
+    if (v.moving) {
+      j.Field("speed_mps", v.speed_mps, 3).Field("track_length_m", v.track_length_m, 3)
+          .Field("phase_m", v.phase_m, 3)
+          .Field("motion", "position(t) = track_start + dir * fmod(phase + speed * t, length)");
+    }
+    j.EndObject();
+  }
+  j.EndArray();
+  j.Key("markers").BeginArray();
+  for (const Marker& m : w.markers) {
+    j.BeginObject().Field("id", m.id).Field("dictionary", "DICT_4X4_50").Field("size_m", m.size_m, 3)
+        .Field("role", m.role).Field("yaw_deg_ccw_from_east", RadToDeg(m.yaw_rad), 6).Key("center");
+    WriteGeo(j, w, m.center_enu);
+    j.EndObject();
+  }
+  j.EndArray();
+  j.Key("landmarks").BeginArray();
+  for (const Landmark& l : w.landmarks) {
+    j.BeginObject().Field("id", l.id).Field("name", l.name).Field("kind", l.kind)
+        .Field("radius_m", l.radius_m, 2).Field("template", "landmarks/" + l.name + ".png").Key("center");
+    WriteGeo(j, w, l.center_enu);
+    j.EndObject();
+  }
+  j.EndArray();
+  j.EndObject();
+  return j.str() + "\n";
+}
+
+absl::Status WriteText(const fs::path& path, const std::string& text) {
+  std::ofstream f(path, std::ios::binary);
+  f << text;
+  if (!f) return absl::InternalError("cannot write " + path.string());
+  return absl::OkStatus();
+}
+
+double SurfaceZ(const World& w, const Eigen::Vector2d& p) {
+  for (const Building& b : w.buildings) {
+    const Eigen::Vector2d c = w.ToCity(p);
+    if (c.x() >= b.min_city.x() && c.x() <= b.max_city.x() && c.y() >= b.min_city.y() &&
+        c.y() <= b.max_city.y())
+      return b.top_z;
+  }
+  return w.terrain.Height(p.x(), p.y());
+}
+
+absl::Status WriteStreetView(const World& w, const fs::path& dir, const WorldWriteOptions& o) {
+  fs::create_directories(dir / "streetview");
+  Scene scene(w, GroundStyle{0.0}, w.options.gsd_m, 60);
+  scene.SetVehicles(0, /*reference=*/true);
+  CameraModel cam;
+  cam.width = o.streetview_width;
+  cam.height = o.streetview_height;
+  cam.fx = cam.fy = 0.55 * cam.width;
+  cam.cx = 0.5 * cam.width - 0.5;
+  cam.cy = 0.5 * cam.height - 0.5;
+  RenderOptions ro;
+  ro.supersample = o.supersample;
+  Renderer renderer(cam, ro);
+  Rng rng(w.options.seed * 31 + 7);
+  std::string csv = "name,latitude_deg,longitude_deg,height_m,qw,qx,qy,qz,fx,fy,cx,cy,width,height\n";
+  int count = 0;
+  const double spacing = w.options.streetview_spacing_m;
+  for (int axis = 0; axis < 2; ++axis) {
+    for (const Road& road : axis == 0 ? w.roads_x : w.roads_y) {
+      const Eigen::Vector2d along = axis == 0 ? Eigen::Vector2d(0, 1) : Eigen::Vector2d(1, 0);
+      const Eigen::Vector2d across(along.y(), -along.x());
+      for (double s = -1.5 * w.half_m(); s <= 1.5 * w.half_m(); s += spacing) {
+        const Eigen::Vector2d c = (axis == 0 ? Eigen::Vector2d(road.pos_m, s) : Eigen::Vector2d(s, road.pos_m)) +
+                                  rng.Uniform(-0.2, 0.2) * road.width_m * across;
+        const Eigen::Vector2d p = w.FromCity(c);
+        const double sign = rng.Bernoulli(0.5) ? 1 : -1;
+        const double jitter = rng.Uniform(-0.5, 0.5);
+        if (!w.InWorld(p, -10)) continue;
+        const Eigen::Vector2d heading = w.FromCity(sign * along);
+        const double yaw = YawOfDirection(heading) + jitter;
+        Rigid3d enu_from_cam;
+        enu_from_cam.rotation = Eigen::Quaterniond(EnuFromBody(0, 0, yaw) * BodyFromCam(DegToRad(3)));
+        enu_from_cam.translation = Eigen::Vector3d(p.x(), p.y(), w.terrain.Height(p.x(), p.y()) + 2.5);
+        cv::Mat img = renderer.Render(scene, enu_from_cam);
+        const std::string name = absl::StrFormat("sv_%06d.jpg", ++count);
+        cv::imwrite((dir / "streetview" / name).string(), img, {cv::IMWRITE_JPEG_QUALITY, o.jpeg_quality});
+        const GeodeticPoint g = w.frame.ToGeodetic(enu_from_cam.translation);
+        const Eigen::Quaterniond& q = enu_from_cam.rotation;
+        absl::StrAppendFormat(&csv, "%s,%.9f,%.9f,%.3f,%.9f,%.9f,%.9f,%.9f,%.4f,%.4f,%.4f,%.4f,%d,%d\n",
+                              name, g.latitude_deg, g.longitude_deg, g.height_m, q.w(), q.x(), q.y(),
+                              q.z(), cam.fx, cam.fy, cam.cx, cam.cy, cam.width, cam.height);
+      }
+    }
+  }
+  return WriteText(dir / "streetview.csv", csv);
+}
+
+}  // namespace
+
+absl::Status WriteWorld(const World& w, const std::string& dir_str, const WorldWriteOptions& o) {
+  const fs::path dir(dir_str);
+  std::error_code ec;
+  fs::create_directories(dir / "ortho", ec);
+  fs::create_directories(dir / "landmarks", ec);
+  if (ec) return absl::InternalError("cannot create " + dir_str + ": " + ec.message());
+  const int epsg = UtmEpsg(w.utm_zone, w.utm_north);
+  // Orthophoto mosaic in UTM: ShadeGround at every pixel centre, reference vehicles on top.
+  const UtmBox box = UtmBounds(w, 0, w.options.gsd_m);
+  const UtmPixelToEnu to_enu(w, box.min_e, box.max_n, box.gsd, box.width, box.height);
+  cv::Mat mosaic(box.height, box.width, CV_8UC3);
+  {
+    const int threads = std::max(1u, std::thread::hardware_concurrency());
+    std::vector<std::thread> pool;
+    for (int t = 0; t < threads; ++t) {
+      pool.emplace_back([&, t] {
+        for (int r = t; r < box.height; r += threads) {
+          cv::Vec3b* row = mosaic.ptr<cv::Vec3b>(r);
+          for (int c = 0; c < box.width; ++c) {
+            const Eigen::Vector2d p = to_enu.At(c + 0.5, r + 0.5);
+            const cv::Vec3f v = ShadeGround(w, p.x(), p.y(), GroundStyle{0.0});
+            row[c] = cv::Vec3b(cv::saturate_cast<uchar>(v[0]), cv::saturate_cast<uchar>(v[1]),
+                               cv::saturate_cast<uchar>(v[2]));
+          }
+        }
+      });
+    }
+    for (auto& th : pool) th.join();
+  }
+  for (const Vehicle& v : w.vehicles) {
+    if (v.moving || !v.in_reference || !w.InWorld(v.start_xy, 0)) continue;
+    const Eigen::Vector2d f = 0.5 * v.length_m * v.dir, s(-0.5 * v.width_m * v.dir.y(), 0.5 * v.width_m * v.dir.x());
+    auto quad = [&](double a0, double a1) {
+      std::vector<cv::Point> pts;
+      const Eigen::Vector2d corners[4] = {v.start_xy + a0 * f + s, v.start_xy + a1 * f + s,
+                                          v.start_xy + a1 * f - s, v.start_xy + a0 * f - s};
+      for (const Eigen::Vector2d& q : corners) {
+        const cv::Point2f px = UtmPixel(w, box, {q.x(), q.y(), 0});
+        pts.emplace_back(cvRound(px.x * 16 - 8), cvRound(px.y * 16 - 8));
+      }
+      return pts;
+    };
+    cv::fillConvexPoly(mosaic, quad(-1, 1), cv::Scalar(v.colour_bgr[0], v.colour_bgr[1], v.colour_bgr[2]), cv::LINE_AA, 4);
+    cv::fillConvexPoly(mosaic, quad(0.2, 0.6), cv::Scalar(45, 40, 40), cv::LINE_AA, 4);
+  }
+  for (int ty = 0; ty * o.tile_px < box.height; ++ty) {
+    for (int tx = 0; tx * o.tile_px < box.width; ++tx) {
+      const cv::Rect roi(tx * o.tile_px, ty * o.tile_px, std::min(o.tile_px, box.width - tx * o.tile_px),
+                         std::min(o.tile_px, box.height - ty * o.tile_px));
+      const GeoTransform gt = {box.min_e + roi.x * box.gsd, box.gsd, 0, box.max_n - roi.y * box.gsd, 0, -box.gsd};
+      GEOLOC_RETURN_IF_ERROR(WriteGeoTiff((dir / "ortho" / absl::StrFormat("tile_r%02d_c%02d.tif", ty, tx)).string(),
+                                          mosaic(roi), gt, epsg));
+    }
+  }
+  // DEM of the terrain (ellipsoidal heights) at dem_spacing_m posting.
+  const UtmBox dem_box = UtmBounds(w, 20, o.dem_spacing_m);
+  const UtmPixelToEnu dem_enu(w, dem_box.min_e, dem_box.max_n, dem_box.gsd, dem_box.width, dem_box.height);
+  cv::Mat dem(dem_box.height, dem_box.width, CV_32FC1);
+  for (int r = 0; r < dem.rows; ++r) {
+    for (int c = 0; c < dem.cols; ++c) {
+      const Eigen::Vector2d p = dem_enu.At(c + 0.5, r + 0.5);
+      dem.at<float>(r, c) = static_cast<float>(
+          w.frame.ToGeodetic({p.x(), p.y(), w.terrain.Height(p.x(), p.y())}).height_m);
+    }
+  }
+  GEOLOC_RETURN_IF_ERROR(WriteGeoTiff((dir / "dem.tif").string(), dem,
+                                      {dem_box.min_e, dem_box.gsd, 0, dem_box.max_n, 0, -dem_box.gsd}, epsg));
+  // Markers.
+  std::string markers = "dictionary,marker_id,size_m,latitude_deg,longitude_deg,height_m,qw,qx,qy,qz\n";
+  for (const Marker& m : w.markers) {
+    const GeodeticPoint g = w.frame.ToGeodetic(m.center_enu);
+    const Eigen::Quaterniond q(Eigen::AngleAxisd(m.yaw_rad, Eigen::Vector3d::UnitZ()));
+    absl::StrAppendFormat(&markers, "DICT_4X4_50,%d,%.3f,%.9f,%.9f,%.4f,%.9f,%.9f,%.9f,%.9f\n", m.id,
+                          m.size_m, g.latitude_deg, g.longitude_deg, g.height_m, q.w(), q.x(), q.y(), q.z());
+  }
+  GEOLOC_RETURN_IF_ERROR(WriteText(dir / "markers.csv", markers));
+  // Landmark templates cut from the orthophoto, GCPs on a 3x3 grid of template pixels.
+  std::string gcps = "landmark,u_px,v_px,latitude_deg,longitude_deg,height_m\n";
+  for (const Landmark& l : w.landmarks) {
+    const cv::Point2f c = UtmPixel(w, box, {l.center_enu.x(), l.center_enu.y(), 0});
+    const int half = static_cast<int>(std::ceil((l.radius_m + 8) / box.gsd));
+    cv::Rect roi(cvRound(c.x) - half, cvRound(c.y) - half, 2 * half, 2 * half);
+    roi &= cv::Rect(0, 0, box.width, box.height);
+    if (roi.area() == 0) continue;
+    cv::imwrite((dir / "landmarks" / (l.name + ".png")).string(), mosaic(roi));
+    for (double fy : {0.15, 0.5, 0.85}) {
+      for (double fx : {0.15, 0.5, 0.85}) {
+        const double u = fx * roi.width, v = fy * roi.height;
+        UtmPoint up{w.utm_zone, w.utm_north, box.min_e + (roi.x + u) * box.gsd,
+                    box.max_n - (roi.y + v) * box.gsd, 0};
+        GEOLOC_ASSIGN_OR_RETURN(GeodeticPoint g, FromUtm(up));
+        const Eigen::Vector3d e = w.frame.ToEnu(g);
+        g.height_m = w.frame.ToGeodetic({e.x(), e.y(), SurfaceZ(w, e.head<2>())}).height_m;
+        absl::StrAppendFormat(&gcps, "%s,%.3f,%.3f,%.9f,%.9f,%.3f\n", l.name, u, v, g.latitude_deg,
+                              g.longitude_deg, g.height_m);
+      }
+    }
+  }
+  GEOLOC_RETURN_IF_ERROR(WriteText(dir / "landmarks_gcp.csv", gcps));
+  if (w.options.streetview_spacing_m > 0) GEOLOC_RETURN_IF_ERROR(WriteStreetView(w, dir, o));
+  return WriteText(dir / "world.json", WorldJson(w, box, o.tile_px, dem_box));
+}
+
+absl::StatusOr<WorldOptions> ReadWorldOptions(const std::string& world_dir) {
+  try {
+    const YAML::Node root = YAML::LoadFile((fs::path(world_dir) / "world.json").string());
+    const YAML::Node g = root["generator"];
+    if (!g) return absl::InvalidArgumentError("world.json has no generator object");
+    WorldOptions o;
+    o.seed = g["seed"].as<uint64_t>();
+    o.size_m = g["size_m"].as<double>();
+    o.gsd_m = g["gsd_m"].as<double>();
+    o.origin = {g["origin_latitude_deg"].as<double>(), g["origin_longitude_deg"].as<double>(),
+                g["origin_height_m"].as<double>()};
+    o.relief_m = g["relief_m"].as<double>();
+    o.streetview_spacing_m = g["streetview_spacing_m"].as<double>();
+    o.reference_vehicles_removed = g["reference_vehicles_removed"].as<double>();
+    GEOLOC_RETURN_IF_ERROR(o.Validate());
+    return o;
+  } catch (const YAML::Exception& e) {
+    return absl::InvalidArgumentError(absl::StrCat("cannot read world.json in ", world_dir, ": ", e.what()));
+  }
+}
+
+}  // namespace geoloc::sim
