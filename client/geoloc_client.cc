@@ -2,6 +2,7 @@
 // that drains the Fly stream, so server answers arrive while SendKeyframe blocks.
 #include "client/geoloc_client.h"
 
+#include <algorithm>
 #include <utility>
 
 #include "absl/strings/str_cat.h"
@@ -96,6 +97,11 @@ absl::StatusOr<v1::SessionAccepted> GeolocClient::StartSession(const v1::Session
   final_status_.reset();
   stream_.reset();  // the previous session's stream refers to its context
   context_ = std::make_unique<grpc::ClientContext>();
+  // Lets a gRPC-aware load balancer keep a drone's stream on one replica (deploy/nginx-grpc.conf).
+  const std::string& id = start.drone_id();
+  if (std::all_of(id.begin(), id.end(), [](char c) { return c >= 0x20 && c < 0x7f; })) {
+    context_->AddMetadata("x-drone-id", id);  // only printable ASCII is valid metadata
+  }
   stream_ = localization_->Fly(context_.get());
   reader_ = std::thread([this] { ReaderLoop(); });
 

@@ -9,3 +9,6 @@ geoloc_add_test(NAME integration/bad_input SRCS bad_input_test.cc
   LINK_LIBS geoloc::integration_testing geoloc::db LABELS integration)
 add_dependencies(test_integration_fly_end_to_end ${integration_bins})
 add_dependencies(test_integration_bad_input ${integration_bins})
+geoloc_add_test(NAME integration/shutdown SRCS shutdown_test.cc
+  LINK_LIBS geoloc::integration_testing geoloc::db LABELS integration)
+add_dependencies(test_integration_shutdown ${integration_bins})
