@@ -16,10 +16,13 @@ FlyReactor* FlyReactor::Create(const MapContext* map, ThreadPool* pool,
 
 FlyReactor::FlyReactor(const MapContext* map, ThreadPool* pool, const ServerOptions& options,
                        std::atomic<int>* active_sessions)
-    : options_(options),
+    : pool_(pool),
+      options_(options),
       active_sessions_(active_sessions),
       queue_(SerialQueue::Create(pool)),
-      session_(std::make_unique<Session>(map, SessionOptions{options.store_images})) {}
+      session_(std::make_unique<Session>(
+          map, SessionOptions{.allow_store_images = options.store_images,
+                              .fusion = options.fusion})) {}
 
 void FlyReactor::Begin() {
   std::lock_guard<std::mutex> lock(mutex_);
@@ -112,6 +115,7 @@ void FlyReactor::SubmitLocked(std::function<std::vector<v1::FlightUpdate>()> wor
     std::lock_guard<std::mutex> lock(self->mutex_);
     --self->inflight_;
     for (auto& update : updates) self->EnqueueLocked(std::move(update));
+    self->MaybeOptimizeLocked();
     self->ResumeReadingLocked();
     self->MaybeFinishLocked();
   });
@@ -119,6 +123,27 @@ void FlyReactor::SubmitLocked(std::function<std::vector<v1::FlightUpdate>()> wor
     --inflight_;
     FailLocked(grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
                             "server work queue is full; slow down or retry later"));
+  }
+}
+
+void FlyReactor::MaybeOptimizeLocked() {
+  if (optimizing_ || cancelled_ || !session_->started() || !session_->NeedsOptimize()) return;
+  optimizing_ = true;
+  ++inflight_;
+  auto self = shared_from_this();
+  const bool queued = pool_->TrySubmit([self] {
+    std::vector<v1::FlightUpdate> updates = self->session_->Optimize();
+    std::lock_guard<std::mutex> lock(self->mutex_);
+    --self->inflight_;
+    self->optimizing_ = false;
+    for (auto& update : updates) self->EnqueueLocked(std::move(update));
+    self->MaybeOptimizeLocked();  // fixes that arrived meanwhile
+    self->ResumeReadingLocked();
+    self->MaybeFinishLocked();
+  });
+  if (!queued) {  // overloaded: the next keyframe retries
+    optimizing_ = false;
+    --inflight_;
   }
 }
 

@@ -41,7 +41,11 @@ class FlyReactor : public grpc::ServerBidiReactor<v1::FlightMessage, v1::FlightU
   void FailLocked(const grpc::Status& status);
   void ResumeReadingLocked();
   void MaybeFinishLocked();
+  // Starts a full fusion optimization on the pool (outside the session's queue, so keyframes
+  // keep flowing) when fixes arrived and none is running.
+  void MaybeOptimizeLocked();
 
+  ThreadPool* pool_;
   const ServerOptions& options_;
   std::atomic<int>* active_sessions_;
   std::shared_ptr<SerialQueue> queue_;
@@ -59,6 +63,7 @@ class FlyReactor : public grpc::ServerBidiReactor<v1::FlightMessage, v1::FlightU
   bool finish_requested_ = false;
   bool finished_ = false;
   int inflight_ = 0;           // tasks submitted, not yet done
+  bool optimizing_ = false;    // a full optimization is running
   grpc::Status final_status_;
 };
 

@@ -33,6 +33,9 @@ absl::Status ServerOptions::Validate() const {
   if (!(shutdown_deadline_s >= 0 && shutdown_deadline_s <= 3600)) {
     return absl::InvalidArgumentError("shutdown_deadline_s must be in [0, 3600]");
   }
+  if (absl::Status s = fusion.Validate(); !s.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("fusion: ", s.message()));
+  }
   return absl::OkStatus();
 }
 
@@ -40,10 +43,12 @@ std::string ServerOptions::ToString() const {
   return absl::StrFormat(
       "  map: %s\n  listen: %s\n  worker_threads: %d\n  max_queued_tasks: %d\n"
       "  max_inflight_keyframes: %d\n  max_sessions: %d\n  max_message_mib: %.2f\n"
-      "  store_images: %s\n  reflection: %s\n  shutdown_deadline_s: %.1f\n",
+      "  store_images: %s\n  reflection: %s\n  shutdown_deadline_s: %.1f\n"
+      "  fusion_method: %s\n",
       map_path, listen, worker_threads, max_queued_tasks, max_inflight_keyframes, max_sessions,
       max_message_bytes / double(1 << 20), store_images ? "true" : "false",
-      enable_reflection ? "true" : "false", shutdown_deadline_s);
+      enable_reflection ? "true" : "false", shutdown_deadline_s,
+      fusion.method == FusionMethod::kPaperScale ? "paper" : "pose_graph");
 }
 
 namespace {
@@ -89,6 +94,16 @@ const std::map<std::string, Setter>& Setters() {
       {"store_images", [](const std::string& v, ServerOptions* o) { return ParseBool("store_images", v, &o->store_images); }},
       {"reflection", [](const std::string& v, ServerOptions* o) { return ParseBool("reflection", v, &o->enable_reflection); }},
       {"shutdown_deadline_s", [](const std::string& v, ServerOptions* o) { return ParseDouble("shutdown_deadline_s", v, &o->shutdown_deadline_s); }},
+      {"fusion_method", [](const std::string& v, ServerOptions* o) {
+         if (v == "pose_graph") {
+           o->fusion.method = FusionMethod::kPoseGraph;
+         } else if (v == "paper") {
+           o->fusion.method = FusionMethod::kPaperScale;
+         } else {
+           return absl::InvalidArgumentError(absl::StrCat("fusion_method: '", v, "' is not pose_graph or paper"));
+         }
+         return absl::OkStatus();
+       }},
   };
   return *setters;
 }
@@ -100,7 +115,8 @@ const std::map<std::string, std::string>& FlagKeys() {
       {"--threads", "worker_threads"}, {"--max-queued", "max_queued_tasks"},
       {"--max-inflight", "max_inflight_keyframes"}, {"--max-sessions", "max_sessions"},
       {"--max-message-mib", "max_message_mib"}, {"--store-images", "store_images"},
-      {"--reflection", "reflection"}, {"--shutdown-deadline-s", "shutdown_deadline_s"}};
+      {"--reflection", "reflection"}, {"--shutdown-deadline-s", "shutdown_deadline_s"},
+      {"--fusion-method", "fusion_method"}};
   return *keys;
 }
 
@@ -171,11 +187,11 @@ std::string ServerUsage() {
   return "usage: geoloc-server --map MAP.sqlite [--listen 127.0.0.1:50051] [--config FILE.yaml]\n"
          "         [--threads N] [--max-queued N] [--max-inflight N] [--max-sessions N]\n"
          "         [--max-message-mib N] [--store-images] [--reflection] [--port-file PATH]\n"
-         "         [--shutdown-deadline-s S]\n"
+         "         [--shutdown-deadline-s S] [--fusion-method pose_graph|paper]\n"
          "Serves the geoloc.v1 Localization and MapService APIs plus grpc.health.v1 over the map.\n"
          "YAML keys: map, listen, port_file, worker_threads, max_queued_tasks,\n"
          "  max_inflight_keyframes, max_sessions, max_message_mib, store_images, reflection,\n"
-         "  shutdown_deadline_s. Flags override the file.\n";
+         "  shutdown_deadline_s, fusion_method. Flags override the file.\n";
 }
 
 }  // namespace geoloc

@@ -8,6 +8,7 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "common/fusion/fusion_options.h"
 
 namespace geoloc {
 
@@ -23,6 +24,7 @@ struct ServerOptions {
   bool store_images = false;               // keep keyframe JPEGs if the client asks for it
   bool enable_reflection = false;          // gRPC server reflection
   double shutdown_deadline_s = 10;         // drain time on SIGINT/SIGTERM
+  FusionOptions fusion;                    // per-session fusion; YAML/flag `fusion_method`
 
   // OK when every value is in range; INVALID_ARGUMENT naming the first bad one.
   absl::Status Validate() const;

@@ -6,6 +6,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "server/pose_convert.h"
 #include "server/validation.h"
 
 namespace geoloc {
@@ -87,6 +88,10 @@ std::string RandomHexId() {
   return out;
 }
 
+Session::Session(const MapContext* map, SessionOptions options)
+    : map_(map), options_(std::move(options)),
+      fusion_(std::make_unique<SessionFusion>(options_.fusion)) {}
+
 absl::StatusOr<v1::SessionAccepted> Session::Start(const v1::SessionStart& start) {
   if (absl::Status s = ValidateSessionStart(start); !s.ok()) return s;
   v1::SessionAccepted accepted;
@@ -103,6 +108,7 @@ absl::StatusOr<v1::SessionAccepted> Session::Start(const v1::SessionStart& start
     }
     record_ = *found;
     accepted.set_resumed(true);
+    if (absl::Status s = ReplayPersistedKeyframes(); !s.ok()) return s;
   } else {
     SessionRecord fresh;
     fresh.public_id = RandomHexId();
@@ -156,17 +162,60 @@ std::vector<v1::FlightUpdate> Session::ProcessKeyframe(const v1::Keyframe& keyfr
 }
 
 v1::KeyframePose Session::EstimatePose(const v1::Keyframe& keyframe) {
-  // No localization engine or fusion is part of this build yet: without an absolute fix the
-  // VO pose cannot be placed in the world, and the answer says so instead of guessing.
-  v1::KeyframePose pose;
-  pose.set_seq(keyframe.seq());
-  pose.set_status(v1::POSE_STATUS_NOT_INITIALIZED);
-  pose.set_last_fix_source(v1::FIX_SOURCE_NONE);
-  pose.set_fix_count(fix_count_);
-  pose.set_reason(
-      "no absolute fix yet: this server has no localization engine or VO/GNSS fusion, so the "
-      "VO pose cannot be placed in the world");
-  return pose;
+  auto fused = fusion_->AddKeyframe(ToKeyframeInput(*map_, keyframe));
+  if (!fused.ok()) {
+    v1::KeyframePose pose;
+    pose.set_seq(keyframe.seq());
+    pose.set_status(v1::POSE_STATUS_NOT_INITIALIZED);
+    pose.set_reason(absl::StrCat("fusion refused the keyframe: ", fused.status().message()));
+    return pose;
+  }
+  return ToWirePose(*map_, *fused);
+}
+
+absl::Status Session::ReplayPersistedKeyframes() {
+  auto keyframes = map_->db->ListKeyframes(record_.id);
+  if (!keyframes.ok()) return keyframes.status();
+  for (const KeyframeRecord& r : *keyframes) {
+    v1::Keyframe k;
+    k.set_seq(r.seq);
+    k.set_timestamp_s(r.timestamp_s);
+    auto* q = k.mutable_vo_from_cam()->mutable_rotation();
+    q->set_w(r.vo_from_cam_q[0]);
+    q->set_x(r.vo_from_cam_q[1]);
+    q->set_y(r.vo_from_cam_q[2]);
+    q->set_z(r.vo_from_cam_q[3]);
+    auto* t = k.mutable_vo_from_cam()->mutable_translation();
+    t->set_x(r.vo_from_cam_t[0]);
+    t->set_y(r.vo_from_cam_t[1]);
+    t->set_z(r.vo_from_cam_t[2]);
+    k.set_vo_segment(r.vo_segment);
+    if (r.has_gnss) {
+      k.mutable_gnss()->mutable_position()->set_latitude_deg(r.gnss_latitude_deg);
+      k.mutable_gnss()->mutable_position()->set_longitude_deg(r.gnss_longitude_deg);
+      k.mutable_gnss()->mutable_position()->set_height_m(r.gnss_height_m);
+      k.mutable_gnss()->set_horizontal_sigma_m(r.gnss_horizontal_sigma_m);
+      k.mutable_gnss()->set_vertical_sigma_m(r.gnss_vertical_sigma_m);
+    }
+    fusion_->AddKeyframe(ToKeyframeInput(*map_, k)).IgnoreError();
+  }
+  return absl::OkStatus();
+}
+
+bool Session::NeedsOptimize() const { return fusion_->NeedsOptimize(); }
+
+std::vector<v1::FlightUpdate> Session::Optimize() {
+  std::vector<v1::FlightUpdate> out;
+  const std::vector<FusedPose> changed = fusion_->Optimize();
+  if (changed.empty()) return out;
+  v1::FlightUpdate update;
+  for (const FusedPose& pose : changed) {
+    v1::KeyframePose wire = ToWirePose(*map_, pose);
+    map_->db->UpsertPose(ToRecord(record_.id, wire)).IgnoreError();
+    *update.mutable_trajectory()->add_poses() = std::move(wire);
+  }
+  out.push_back(std::move(update));
+  return out;
 }
 
 absl::Status Session::End() {

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "common/fusion/session_fusion.h"
 #include "geoloc/v1/localization.pb.h"
 #include "server/map_context.h"
 
@@ -15,11 +16,13 @@ namespace geoloc {
 
 struct SessionOptions {
   bool allow_store_images = false;  // server policy: keep keyframe JPEGs when the client asks
+  FusionOptions fusion;             // per-session VO + fixes fusion (common/fusion)
 };
 
 class Session {
  public:
-  Session(const MapContext* map, SessionOptions options) : map_(map), options_(options) {}
+  // `options` must be valid (ServerOptions::Validate checks them).
+  Session(const MapContext* map, SessionOptions options);
 
   // Creates (or, with a known resume token of the same drone, resumes) the persisted session.
   // INVALID_ARGUMENT for a bad SessionStart, NOT_FOUND / PERMISSION_DENIED for a bad token.
@@ -33,19 +36,28 @@ class Session {
   // Marks the session ended in the store.
   absl::Status End();
 
+  // True when fixes arrived since the last full optimization.
+  bool NeedsOptimize() const;
+  // Full re-optimization (may run on another thread than ProcessKeyframe: SessionFusion is
+  // thread-safe). Logs the corrected poses and returns one TrajectoryUpdate, or nothing when
+  // no pose moved.
+  std::vector<v1::FlightUpdate> Optimize();
+
   bool started() const { return record_.id != 0; }
   uint64_t last_seq() const { return record_.last_seq; }
   const std::string& public_id() const { return record_.public_id; }
 
  private:
   v1::KeyframePose EstimatePose(const v1::Keyframe& keyframe);
+  // Feeds the keyframes already persisted for a resumed session back into fusion.
+  absl::Status ReplayPersistedKeyframes();
 
   const MapContext* map_;
   SessionOptions options_;
   SessionRecord record_;
   v1::CameraIntrinsics camera_;
   bool store_images_ = false;
-  uint64_t fix_count_ = 0;
+  std::unique_ptr<SessionFusion> fusion_;
 };
 
 // 128 random bits as 32 hex characters (std::random_device).

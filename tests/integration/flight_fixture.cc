@@ -1,14 +1,23 @@
-// WriteFlightFixture: a straight 2 m/frame pass northwards from the Zurich test origin.
+// WriteFlightFixture: an L-shaped pass (2 m per frame north, then east) from the Zurich test
+// origin; VO is the same path in a frame rotated 90 deg about up and scaled 0.1 units per metre.
 #include "tests/integration/flight_fixture.h"
 
 #include <filesystem>
 #include <fstream>
 #include <random>
 
+#include "common/geo/geodetic.h"
+
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 namespace geoloc::testing {
+
+Eigen::Vector3d FixturePositionInEnu(int i, int frames) {
+  const int turn = frames / 2;
+  if (i <= turn) return Eigen::Vector3d(0, 2.0 * i, 30);
+  return Eigen::Vector3d(2.0 * (i - turn), 2.0 * turn, 30);
+}
 
 bool WriteFlightFixture(const std::string& dir, const FlightFixtureOptions& o) {
   namespace fs = std::filesystem;
@@ -42,10 +51,14 @@ bool WriteFlightFixture(const std::string& dir, const FlightFixtureOptions& o) {
     std::snprintf(name, sizeof(name), "%06d.jpg", i + 1);
     if (!cv::imwrite((fs::path(dir) / "frames" / name).string(), image)) return false;
     const double t = 100.0 + 0.5 * i;
-    // VO: arbitrary scale 0.1 units per metre, camera looking down the VO z axis.
-    vo << std::fixed << t << " 0 " << 0.2 * i << " 0 0 0 0 1 0\n";
+    const Eigen::Vector3d enu = FixturePositionInEnu(i, o.frames);
+    // VO = R_z(90 deg) * enu * 0.1: x_vo = -north, y_vo = east.
+    vo << std::fixed << t << " " << -0.1 * enu.y() << " " << 0.1 * enu.x() << " "
+       << 0.1 * enu.z() << " 0 0 0 1 0\n";
     if (o.with_gnss) {
-      gnss << t << "," << 47.3769 + 1.8e-5 * i << "," << 8.5417 << "," << 480.0 << ",3,5\n";
+      const GeodeticPoint g = LocalFrame(kFixtureOrigin).ToGeodetic(enu);
+      gnss << t << "," << g.latitude_deg << "," << g.longitude_deg << "," << g.height_m
+           << ",3,5\n";
     }
     if (o.with_detections && i % 2 == 0) {
       detections << t << ",7,car,10,20,50,50,0.9\n";

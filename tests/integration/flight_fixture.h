@@ -5,6 +5,10 @@
 
 #include <string>
 
+#include <Eigen/Core>
+
+#include "common/geo/geodetic.h"
+
 namespace geoloc::testing {
 
 struct FlightFixtureOptions {
@@ -15,6 +19,11 @@ struct FlightFixtureOptions {
   bool with_detections = true;
   unsigned seed = 1;
 };
+
+// Origin of the fixture's ENU frame (WGS84, ellipsoidal height).
+inline const GeodeticPoint kFixtureOrigin{47.3769, 8.5417, 450.0};
+// True camera position of frame i (0-based) in ENU at kFixtureOrigin, metres.
+Eigen::Vector3d FixturePositionInEnu(int i, int frames);
 
 // Creates `dir` (and dir/frames); returns false on an I/O error.
 bool WriteFlightFixture(const std::string& dir, const FlightFixtureOptions& options = {});

@@ -43,7 +43,7 @@ TEST(FlyEndToEnd, EveryKeyframeAckedPersistedAndHonestlyAnswered) {
   const std::string map = dir + "/map.sqlite";
   const std::string flight = dir + "/flight";
   const std::string results = dir + "/results";
-  constexpr int kFrames = 12;
+  constexpr int kFrames = 24;
 
   auto init = RunCommand({BinaryPath("geoloc-map"), "init", map, "--origin", "47.3769,8.5417,450"});
   ASSERT_EQ(init.exit_code, 0) << init.output;
@@ -58,19 +58,40 @@ TEST(FlyEndToEnd, EveryKeyframeAckedPersistedAndHonestlyAnswered) {
   EXPECT_NE(server.log().find("listening on port"), std::string::npos);
   EXPECT_NE(server.log().find("stopped"), std::string::npos);
 
-  // The client's view: one row per keyframe, acked + persisted, status honest.
+  // The client's view: one row per keyframe, acked + persisted, and every status honest: no
+  // localization engine runs on an empty map, so the only absolute information is GNSS.
   const auto poses = ReadCsv(results + "/poses.csv");
   ASSERT_EQ(poses.size(), static_cast<size_t>(kFrames)) << fly.output;
+  int with_position = 0;
   for (size_t i = 0; i < poses.size(); ++i) {
     const auto& row = poses[i];
     EXPECT_EQ(row.at("seq"), std::to_string(i + 1));
     EXPECT_TRUE(Truthy(row.at("acked"))) << i;
     EXPECT_TRUE(Truthy(row.at("persisted"))) << i;
-    // No engine can localize yet: the only honest answer is NOT_INITIALIZED with no position.
-    EXPECT_EQ(row.at("status"), "NOT_INITIALIZED") << i;
-    EXPECT_TRUE(row.at("latitude_deg").empty()) << i;
-    EXPECT_FALSE(row.at("reason").empty()) << i;
+    const std::string& status = row.at("status");
+    if (status == "NOT_INITIALIZED") {
+      EXPECT_TRUE(row.at("latitude_deg").empty()) << i;
+      EXPECT_FALSE(row.at("reason").empty()) << i;
+      continue;
+    }
+    ASSERT_TRUE(status == "LOCALIZED" || status == "PREDICTED") << status;
+    EXPECT_EQ(row.at("fix_source"), "GNSS") << i;
+    ++with_position;
+    // Against the fixture's truth: GNSS is exact with sigma 3 m (h) / 5 m (v).
+    const LocalFrame frame(kFixtureOrigin);
+    const Eigen::Vector3d est = frame.ToEnu({std::stod(row.at("latitude_deg")),
+                                             std::stod(row.at("longitude_deg")),
+                                             std::stod(row.at("height_m"))});
+    const Eigen::Vector3d truth = FixturePositionInEnu(static_cast<int>(i), kFrames);
+    EXPECT_LT((est - truth).head<2>().norm(), 3.0) << "seq " << i + 1;
+    EXPECT_LT(std::abs(est.z() - truth.z()), 5.0) << "seq " << i + 1;
+    const double cov_ee = std::stod(row.at("cov_ee")), cov_nn = std::stod(row.at("cov_nn"));
+    EXPECT_GT(cov_ee, 0);
+    EXPECT_GT(cov_nn, 0);
   }
+  // The L-shaped path makes the VO-to-ENU similarity observable from GNSS: the session must
+  // initialise from it before the end of the flight.
+  EXPECT_GT(with_position, 0) << fly.output;
 
   // The store's view, read back through the real SQLite file after the server exited.
   auto db = OpenDatabase(map, {.read_only = true});
@@ -101,16 +122,22 @@ TEST(FlyEndToEnd, EveryKeyframeAckedPersistedAndHonestlyAnswered) {
     const KeyframeRecord& k = (*keyframes)[i];
     EXPECT_EQ(k.seq, static_cast<uint64_t>(i + 1));
     EXPECT_NEAR(k.timestamp_s, 100.0 + 0.5 * i, 1e-6);
-    EXPECT_NEAR(k.vo_from_cam_t[1], 0.2 * i, 1e-6);
+    EXPECT_NEAR(k.vo_from_cam_t[1], 0.1 * FixturePositionInEnu(i, kFrames).x(), 1e-6);
     ASSERT_TRUE(k.has_gnss);
-    EXPECT_NEAR(k.gnss_latitude_deg, 47.3769 + 1.8e-5 * i, 1e-9);
+    const GeodeticPoint g = LocalFrame(kFixtureOrigin).ToGeodetic(FixturePositionInEnu(i, kFrames));
+    EXPECT_NEAR(k.gnss_latitude_deg, g.latitude_deg, 1e-9);
     EXPECT_GT(k.image_bytes, 1000u);
     EXPECT_EQ(k.detection_count, i % 2 == 0 ? 1u : 0u);
   }
   auto logged = (*db)->ListPoses(found_id);
   ASSERT_TRUE(logged.ok());
   EXPECT_EQ(logged->size(), static_cast<size_t>(kFrames));
-  for (const auto& p : *logged) EXPECT_EQ(p.status, 1 /* NOT_INITIALIZED */);
+  // The log holds the final answer per keyframe (trajectory corrections included).
+  for (size_t i = 0; i < logged->size(); ++i) {
+    EXPECT_EQ((*logged)[i].status == 1 /* NOT_INITIALIZED */,
+              poses[i].at("status") == "NOT_INITIALIZED")
+        << "seq " << i + 1;
+  }
 }
 
 TEST(FlyEndToEnd, ClientReportsUnreachableServerClearly) {

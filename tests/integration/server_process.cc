@@ -2,6 +2,7 @@
 #include "tests/integration/server_process.h"
 
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -31,7 +32,8 @@ std::string MakeTempDir() {
 pid_t Spawn(const std::vector<std::string>& argv, const std::string& output_path) {
   const pid_t pid = fork();
   if (pid != 0) return pid;
-  // Child: stdout + stderr to the log file, then exec.
+  // Child: dies with the test process even if the test aborts; stdout + stderr to the log file.
+  prctl(PR_SET_PDEATHSIG, SIGTERM);
   FILE* out = std::fopen(output_path.c_str(), "w");
   if (out) {
     dup2(fileno(out), 1);

@@ -1,0 +1,151 @@
+// The per-session fusion engine: turns VO keyframes (unknown scale, drift, resets) plus sparse
+// absolute fixes (any order, late) and optional GNSS / IMU attitude into a global ENU pose per
+// keyframe with covariance and an honest status. Method per FusionOptions: our robust pose
+// graph (default) or seed 000's scale mechanism + SE(3) graph, for comparison.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "common/fusion/chain_covariance.h"
+#include "common/fusion/fusion_options.h"
+#include "common/fusion/fusion_types.h"
+#include "common/fusion/paper_alignment.h"
+#include "common/fusion/pose_graph.h"
+
+namespace geoloc {
+
+struct FusionStats {
+  size_t keyframes = 0;
+  size_t fixes = 0;
+  size_t fixes_used = 0;      // judged inliers
+  size_t fixes_rejected = 0;  // judged outliers (gate / RANSAC)
+  size_t segments = 0;
+  size_t segments_initialized = 0;
+  size_t full_optimizations = 0;
+  double last_full_optimization_ms = 0;
+};
+
+// Thread-safe: all methods may be called concurrently; Optimize() solves outside the lock, so
+// it can run on a background thread while AddKeyframe/AddFix continue (one Optimize at a time;
+// the kPaperScale method, kept for comparison, optimizes under the lock).
+// Cost: AddKeyframe is bounded (window of sliding_window_keyframes, reaching back at most
+// max_window_extension after a fix-free stretch); Optimize covers the newest full_max_keyframes.
+class SessionFusion {
+ public:
+  // INVALID_ARGUMENT when the options do not validate.
+  static absl::StatusOr<std::unique_ptr<SessionFusion>> Create(const FusionOptions& options);
+  // `options` must be valid (see Create); invalid options are a programmer error.
+  explicit SessionFusion(const FusionOptions& options);
+
+  // Adds the next keyframe and returns its pose right away at bounded cost (propagation, or a
+  // sliding-window solve when fixes / GNSS arrived nearby). INVALID_ARGUMENT for a
+  // non-increasing seq, a decreasing timestamp or invalid values (the keyframe is not added).
+  absl::StatusOr<FusedPose> AddKeyframe(const KeyframeInput& keyframe);
+
+  // Adds an absolute fix for an already-added keyframe, in any order, late allowed. Cheap; the
+  // next AddKeyframe (window) and Optimize() use it. INVALID_ARGUMENT for an unknown seq or a
+  // bad covariance / orientation.
+  absl::Status AddFix(const Fix& fix);
+
+  // Full re-optimization when fixes (or gnss_full_optimization_interval GNSS priors) arrived
+  // since the last one (else returns {} at once): robust solve, outlier gating, re-solve at the
+  // solution, covariances. Returns the keyframes whose pose moved more
+  // than changed_pose_threshold_* or whose state changed (for a TrajectoryUpdate).
+  std::vector<FusedPose> Optimize();
+  bool NeedsOptimize() const;
+
+  // NOT_FOUND for an unknown seq.
+  absl::StatusOr<FusedPose> PoseOf(uint64_t seq) const;
+  // The newest keyframe's current pose; nullopt before the first keyframe.
+  std::optional<FusedPose> LatestPose() const;
+  // All keyframes' current poses, in seq order (evaluation, resume).
+  std::vector<FusedPose> AllPoses() const;
+  size_t size() const;
+  FusionStats stats() const;
+  const FusionOptions& options() const { return options_; }
+
+ private:
+  enum class Judgement { kNew, kLocal, kGlobal };
+  struct FixRecord {
+    Fix fix;
+    int keyframe = 0;
+    Judgement judgement = Judgement::kNew;
+    bool inlier = true;
+  };
+  struct KeyframeRecord {
+    KeyframeInput input;
+    int segment = 0;
+    bool has_state = false;
+    Rigid3d enu_from_cam;
+    double log_scale = 0;     // log(m per VO unit), pose-graph method
+    double metric_scale = 0;  // m per VO unit reported
+    bool has_covariance = false;
+    Matrix7d filtered_information = Matrix7d::Zero();
+    Matrix7d covariance = Matrix7d::Zero();
+    std::vector<int> fixes;
+    int paper_interval = -1;
+  };
+  struct SegmentRecord {
+    uint32_t vo_segment = 0;
+    int first = 0, last = 0;  // keyframe indices, inclusive
+    bool initialized = false;
+    std::string reason;                    // why not initialised
+    size_t absolute_count = 0;             // fixes + usable GNSS observations on its keyframes
+    size_t attempted_with = 0;             // absolute_count at the last failed attempt
+    std::vector<double> constraint_times;  // sorted times of used absolute constraints
+    std::vector<PaperInterval> paper_intervals;
+  };
+  // Inputs of one solve over keyframes [first, last), copied so it can run unlocked.
+  struct GraphInput {
+    int first = 0;
+    std::vector<int> keyframe_of_node;
+    std::vector<PoseGraphNode> nodes;
+    std::vector<PoseGraphFix> fixes;
+    std::vector<int> fix_record;  // FixRecord index per graph fix
+    std::optional<Matrix7d> boundary;
+  };
+
+  int FindKeyframe(uint64_t seq) const;
+  NodeLink LinkBetween(int a, int b) const;
+  GraphInput BuildGraphInput(int first, int last, bool judged_only) const;
+  void WriteBack(const GraphInput& input, const PoseGraph& graph, const ChainMarginals& marginals,
+                 bool skip_boundary);
+  void PropagateTo(int k);
+  void SolveWindow();
+  void GateNewFixes(GraphInput* input);
+  void TryInitialize(int segment);
+  void InitializeSegment(int segment, const Sim3d& enu_from_vo);
+  void RecomputePaperSegment(int segment);
+  void PaperSetUnoptimized(int k, const PaperInterval& interval, int interval_index);
+  void RebuildConstraintTimes();
+  void AddConstraintTime(int segment, double t);
+  std::vector<FusedPose> OptimizePaper();
+  FusedPose MakePose(int k) const;
+  // Poses of `keyframes` (index-aligned with `before`) that moved or changed state.
+  std::vector<FusedPose> ChangedPoses(const std::vector<int>& keyframes,
+                                      const std::vector<FusedPose>& before) const;
+  PoseGraphConfig Config() const;
+
+  const FusionOptions options_;
+  mutable std::mutex mu_;
+  std::mutex optimize_mu_;
+  std::vector<KeyframeRecord> keyframes_;
+  std::vector<FixRecord> fixes_;
+  std::vector<SegmentRecord> segments_;
+  bool window_dirty_ = false;
+  bool pending_full_ = false;
+  int gnss_since_full_ = 0;
+  size_t fixes_used_ = 0;
+  FixSource last_fix_source_ = FixSource::kNone;
+  size_t full_optimizations_ = 0;
+  double last_full_ms_ = 0;
+};
+
+}  // namespace geoloc
