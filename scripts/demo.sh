@@ -13,8 +13,8 @@ mkdir -p "$out"
 
 echo "== 1/5 world: 300 m x 300 m near Zurich (seed 7)"
 "$bin/geoloc-sim" world --seed 7 --size-m 300 --streetview-spacing-m 0 --out "$out/world" >/dev/null
-echo "== 2/5 flight: survey profile, 20 keyframes 640x480"
-"$bin/geoloc-sim" flight --world "$out/world" --profile survey --frames 20 --seed 7 \
+echo "== 2/5 flight: survey profile (one turn), 56 keyframes 640x480"
+"$bin/geoloc-sim" flight --world "$out/world" --profile survey --frames 56 --seed 7 \
   --out "$out/flight" >/dev/null
 echo "== 3/5 map: $out/map.sqlite"
 origin=$(python3 -c "import json,sys; o=json.load(open(sys.argv[1]))['origin']; print(f\"{o['latitude_deg']},{o['longitude_deg']},{o['height_m']}\")" "$out/world/world.json")
