@@ -16,7 +16,7 @@
 namespace geoloc {
 
 // Schema version this build writes and reads (PRAGMA user_version).
-inline constexpr int kSchemaVersion = 1;
+inline constexpr int kSchemaVersion = 2;
 
 // Kinds of reference data; values match geoloc.v1.ReferenceKind.
 enum class ReferenceKind : int {
@@ -45,6 +45,7 @@ struct MapMeta {
 
 struct ReferenceCounts {
   uint64_t ortho_tiles = 0, street_views = 0, landmarks = 0, markers = 0;
+  uint64_t dem_tiles = 0;         // terrain tiles (not a reference kind; no footprint index)
 };
 
 // One row of the footprint index, joined with its reference's name.
@@ -114,6 +115,39 @@ struct FeatureRecord {
   std::string keypoints;          // blob: count * (x, y, size, angle) float32
   std::string descriptors;        // blob: count * descriptor bytes
   int descriptor_bytes = 0;       // bytes per descriptor
+};
+
+// Terrain heights of one DEM tile (schema version 2). Not a reference kind: DEM tiles have
+// their own table and bounds, outside the footprint R*Tree.
+struct DemTileRecord {
+  int64_t id = 0;                 // set by the store on insert
+  std::string name;               // source file + tile index; unique
+  std::string crs;                // e.g. "EPSG:32632" or WKT
+  double geotransform[6] = {0, 1, 0, 0, 0, -1};  // GDAL's, pixel-corner convention, crs units
+  int width_px = 0, height_px = 0;
+  std::string heights;            // width * height float32 little endian, row-major; WGS84
+                                  // ellipsoidal metres, NaN = no data
+  EnuBox footprint;               // bounding box in the map's ENU frame
+};
+
+// Reference writes applied atomically (geoloc-map import): every call joins one transaction;
+// Commit() makes all of them durable; destroying the batch without a successful Commit() rolls
+// all of them back. The batch holds the store's lock for its whole life, so other threads'
+// calls wait; calling the Database itself from the batch's thread would deadlock (a bug).
+class ReferenceBatch {
+ public:
+  virtual ~ReferenceBatch() = default;
+  // As Database::InsertOrthoTile / InsertFeatures, inside the batch.
+  virtual absl::StatusOr<int64_t> InsertOrthoTile(const OrthoTileRecord& tile) = 0;
+  virtual absl::Status InsertFeatures(const FeatureRecord& features) = 0;
+  // INVALID_ARGUMENT unless heights holds width * height float32 and the footprint is valid;
+  // ALREADY_EXISTS for a duplicate name.
+  virtual absl::StatusOr<int64_t> InsertDemTile(const DemTileRecord& tile) = 0;
+  // Deletes every ortho tile (with its footprint and features) / DEM tile whose name starts
+  // with `prefix` (non-empty, compared byte for byte); returns how many were deleted.
+  virtual absl::StatusOr<int> DeleteOrthoTilesByPrefix(const std::string& prefix) = 0;
+  virtual absl::StatusOr<int> DeleteDemTilesByPrefix(const std::string& prefix) = 0;
+  virtual absl::Status Commit() = 0;
 };
 
 struct SessionRecord {
@@ -197,6 +231,12 @@ class Database {
   // NOT_FOUND when no features with that detector are stored for the reference.
   virtual absl::StatusOr<FeatureRecord> GetFeatures(ReferenceKind kind, int64_t reference_id,
                                                     const std::string& detector) = 0;
+  // Opens a ReferenceBatch (one write transaction); UNAVAILABLE when the file is locked by
+  // another writer beyond the busy timeout.
+  virtual absl::StatusOr<std::unique_ptr<ReferenceBatch>> BeginReferenceBatch() = 0;
+  // DEM tiles whose ENU bounds intersect `box` (closed), ordered by id, at most `limit`.
+  virtual absl::StatusOr<std::vector<DemTileRecord>> QueryDemTiles(const EnuBox& box,
+                                                                   size_t limit) = 0;
 
   // Results log.
   virtual absl::StatusOr<SessionRecord> CreateSession(const SessionRecord& session) = 0;

@@ -49,6 +49,10 @@ const char* CommandName(MapCliArgs::Command command) {
     case MapCliArgs::Command::kInit: return "init";
     case MapCliArgs::Command::kInfo: return "info";
     case MapCliArgs::Command::kSessions: return "sessions";
+    case MapCliArgs::Command::kImportOrtho: return "import-ortho";
+    case MapCliArgs::Command::kImportWorldFile: return "import-worldfile";
+    case MapCliArgs::Command::kImportXyz: return "import-xyz";
+    case MapCliArgs::Command::kImportDem: return "import-dem";
     default: return "help";
   }
 }
@@ -114,12 +118,13 @@ absl::Status RunInfo(const MapCliArgs& args, std::ostream& out) {
         "{\"path\": %s, \"schema_version\": %d, \"map_id\": %s, \"created_utc\": %s, "
         "\"origin\": {\"latitude_deg\": %.9f, \"longitude_deg\": %.9f, \"height_m\": %.3f}, "
         "\"crs\": %s, \"counts\": {\"ortho_tiles\": %d, \"street_views\": %d, "
-        "\"landmarks\": %d, \"markers\": %d}, \"coverage\": [%s], \"sessions\": %d, "
+        "\"landmarks\": %d, \"markers\": %d, \"dem_tiles\": %d}, \"coverage\": [%s], \"sessions\": %d, "
         "\"keyframes\": %d, \"poses\": %d, \"objects\": %d}\n",
         JsonString(args.map_path), meta.schema_version, JsonString(meta.map_id),
         JsonString(meta.created_utc), meta.origin_latitude_deg, meta.origin_longitude_deg,
         meta.origin_height_m, JsonString(meta.crs), counts.ortho_tiles, counts.street_views,
-        counts.landmarks, counts.markers, coverage_json, results.sessions, results.keyframes,
+        counts.landmarks, counts.markers, counts.dem_tiles, coverage_json, results.sessions,
+        results.keyframes,
         results.poses, results.objects);
     return absl::OkStatus();
   }
@@ -131,6 +136,7 @@ absl::Status RunInfo(const MapCliArgs& args, std::ostream& out) {
       args.map_path, meta.schema_version, meta.map_id, meta.created_utc,
       meta.origin_latitude_deg, meta.origin_longitude_deg, meta.origin_height_m, meta.crs,
       counts.ortho_tiles, counts.street_views, counts.landmarks, counts.markers);
+  if (counts.dem_tiles > 0) out << absl::StrFormat("terrain:        dem_tiles %d\n", counts.dem_tiles);
   out << "coverage (ENU m, east x north):" << (coverage.empty() ? " none\n" : "\n");
   for (const ReferenceFootprint& c : coverage) {
     out << absl::StrFormat("  %-13s [%.1f, %.1f] x [%.1f, %.1f]\n", c.name,
@@ -176,6 +182,18 @@ std::string MapCliUsage() {
          "      print schema version, map id, origin, crs, reference counts, coverage, results\n"
          "  sessions MAP.sqlite\n"
          "      list sessions with their keyframe, pose and object counts\n"
+         "  import-ortho MAP.sqlite FILE.tif... [--tile-px 512] [--overlap-px 64]\n"
+         "      [--detectors SIFT[,AKAZE,ORB|none]] [--max-features 4000] [--name NAME]\n"
+         "      [--crs EPSG:XXXXX] [--jpeg]\n"
+         "      georeferenced rasters in any CRS -> overlapping tiles with footprints and\n"
+         "      features; one transaction per file; re-importing a name replaces its tiles\n"
+         "  import-worldfile MAP.sqlite IMAGE.png|jpg... --crs EPSG:XXXXX [tiling options]\n"
+         "      images with a world file (.pgw/.jgw/.wld) beside them\n"
+         "  import-xyz MAP.sqlite DIR [--zoom Z] [tiling options]\n"
+         "      a web-mercator tile directory DIR/z/x/y.png (highest zoom by default)\n"
+         "  import-dem MAP.sqlite DEM.tif... [--tile-px 256] [--geoid-offset-m N] [--name NAME]\n"
+         "      [--crs EPSG:XXXXX]\n"
+         "      elevation rasters (metres; WGS84 ellipsoidal after adding --geoid-offset-m)\n"
          "  --help\n"
          "      print this text\n"
          "exit status: 0 success, 1 failure, 2 usage error\n";
@@ -211,10 +229,30 @@ absl::StatusOr<MapCliArgs> ParseMapCliArgs(const std::vector<std::string>& args)
     parsed.command = MapCliArgs::Command::kInfo;
   } else if (command == "sessions") {
     parsed.command = MapCliArgs::Command::kSessions;
+  } else if (command == "import-ortho") {
+    parsed.command = MapCliArgs::Command::kImportOrtho;
+  } else if (command == "import-worldfile") {
+    parsed.command = MapCliArgs::Command::kImportWorldFile;
+  } else if (command == "import-xyz") {
+    parsed.command = MapCliArgs::Command::kImportXyz;
+  } else if (command == "import-dem") {
+    parsed.command = MapCliArgs::Command::kImportDem;
   } else {
     return absl::InvalidArgumentError(absl::StrCat("unknown command '", command, "'"));
   }
   const bool is_init = parsed.command == MapCliArgs::Command::kInit;
+  const bool is_import = parsed.command == MapCliArgs::Command::kImportOrtho ||
+                         parsed.command == MapCliArgs::Command::kImportWorldFile ||
+                         parsed.command == MapCliArgs::Command::kImportXyz ||
+                         parsed.command == MapCliArgs::Command::kImportDem;
+  const bool is_dem = parsed.command == MapCliArgs::Command::kImportDem;
+  auto take_int = [](const std::string& name, const std::string& text,
+                     int* value) -> absl::Status {
+    if (!absl::SimpleAtoi(text, value)) {
+      return absl::InvalidArgumentError(absl::StrCat(name, " wants an integer, got '", text, "'"));
+    }
+    return absl::OkStatus();
+  };
   for (size_t i = 1; i < args.size(); ++i) {
     std::string arg = args[i];
     std::string value;
@@ -239,7 +277,31 @@ absl::StatusOr<MapCliArgs> ParseMapCliArgs(const std::vector<std::string>& args)
       parsed.origin_latitude_deg = origin[0];
       parsed.origin_longitude_deg = origin[1];
       parsed.origin_height_m = origin[2];
-    } else if (is_init && arg == "--crs") {
+    } else if (is_import && arg == "--tile-px") {
+      GEOLOC_ASSIGN_OR_RETURN(std::string text, take_value());
+      GEOLOC_RETURN_IF_ERROR(take_int(arg, text, &parsed.tile_px));
+    } else if (is_import && !is_dem && arg == "--overlap-px") {
+      GEOLOC_ASSIGN_OR_RETURN(std::string text, take_value());
+      GEOLOC_RETURN_IF_ERROR(take_int(arg, text, &parsed.overlap_px));
+    } else if (is_import && !is_dem && arg == "--max-features") {
+      GEOLOC_ASSIGN_OR_RETURN(std::string text, take_value());
+      GEOLOC_RETURN_IF_ERROR(take_int(arg, text, &parsed.max_features));
+    } else if (is_import && !is_dem && arg == "--detectors") {
+      GEOLOC_ASSIGN_OR_RETURN(parsed.detectors, take_value());
+    } else if (is_import && arg == "--name") {
+      GEOLOC_ASSIGN_OR_RETURN(parsed.source_name, take_value());
+      if (parsed.source_name.empty()) return absl::InvalidArgumentError("--name is empty");
+    } else if (is_import && !is_dem && arg == "--jpeg" && !has_inline_value) {
+      parsed.jpeg = true;
+    } else if (parsed.command == MapCliArgs::Command::kImportXyz && arg == "--zoom") {
+      GEOLOC_ASSIGN_OR_RETURN(std::string text, take_value());
+      GEOLOC_RETURN_IF_ERROR(take_int(arg, text, &parsed.zoom));
+    } else if (is_dem && arg == "--geoid-offset-m") {
+      GEOLOC_ASSIGN_OR_RETURN(std::string text, take_value());
+      if (!absl::SimpleAtod(text, &parsed.geoid_offset_m)) {
+        return absl::InvalidArgumentError(absl::StrCat("--geoid-offset-m wants a number"));
+      }
+    } else if ((is_init || is_import) && arg == "--crs") {
       GEOLOC_ASSIGN_OR_RETURN(parsed.crs, take_value());
       if (parsed.crs.empty()) return absl::InvalidArgumentError("--crs must not be empty");
     } else if (parsed.command == MapCliArgs::Command::kInfo && arg == "--json" &&
@@ -250,12 +312,24 @@ absl::StatusOr<MapCliArgs> ParseMapCliArgs(const std::vector<std::string>& args)
           absl::StrCat("unknown option '", args[i], "' for ", command));
     } else if (parsed.map_path.empty()) {
       parsed.map_path = arg;
+    } else if (is_import) {
+      parsed.inputs.push_back(arg);
     } else {
       return absl::InvalidArgumentError(absl::StrCat("unexpected argument '", arg, "'"));
     }
   }
   if (parsed.map_path.empty()) {
     return absl::InvalidArgumentError(absl::StrCat(command, " needs a MAP.sqlite path"));
+  }
+  if (is_import && parsed.inputs.empty()) {
+    return absl::InvalidArgumentError(absl::StrCat(command, " needs at least one input after ",
+                                                   parsed.map_path));
+  }
+  if (is_import && !parsed.source_name.empty() && parsed.inputs.size() > 1) {
+    return absl::InvalidArgumentError("--name needs a single input");
+  }
+  if (parsed.command == MapCliArgs::Command::kImportXyz && parsed.inputs.size() > 1) {
+    return absl::InvalidArgumentError("import-xyz takes one directory");
   }
   if (is_init && !parsed.has_origin) {
     return absl::InvalidArgumentError("init needs --origin LAT,LON,HEIGHT");
@@ -302,6 +376,12 @@ int RunMapCli(const std::vector<std::string>& args, std::ostream& out, std::ostr
       break;
     case MapCliArgs::Command::kSessions:
       status = RunSessions(*parsed, out);
+      break;
+    case MapCliArgs::Command::kImportOrtho:
+    case MapCliArgs::Command::kImportWorldFile:
+    case MapCliArgs::Command::kImportXyz:
+    case MapCliArgs::Command::kImportDem:
+      status = RunMapImport(*parsed, out);
       break;
   }
   if (!status.ok()) {

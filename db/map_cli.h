@@ -1,5 +1,5 @@
-// The geoloc-map command-line tool: creates a map file (init) and inspects one (info,
-// sessions). Argument parsing and each command live here so they can be unit-tested;
+// The geoloc-map command-line tool: creates a map file (init), inspects one (info, sessions)
+// and imports reference rasters (import-ortho, import-worldfile, import-xyz, import-dem). Argument parsing and each command live here so they can be unit-tested;
 // db/map_main.cc only forwards argv. Exit codes: 0 success, 1 failure, 2 usage error.
 #pragma once
 
@@ -17,15 +17,28 @@ inline constexpr int kExitFailure = 1;
 inline constexpr int kExitUsage = 2;
 
 struct MapCliArgs {
-  enum class Command { kHelp, kInit, kInfo, kSessions };
+  enum class Command {
+    kHelp, kInit, kInfo, kSessions, kImportOrtho, kImportWorldFile, kImportXyz, kImportDem
+  };
   Command command = Command::kHelp;
   std::string map_path;
   // init
   bool has_origin = false;
   double origin_latitude_deg = 0, origin_longitude_deg = 0, origin_height_m = 0;
-  std::string crs;  // empty: DefaultUtmCrs of the origin
+  std::string crs;  // init: empty = DefaultUtmCrs of the origin; import-*: CRS override
   // info
   bool json = false;
+  // import-*: files (directories for import-xyz) after MAP.sqlite, and tiling / feature options
+  // (0 / -1 / empty: the importer's default).
+  std::vector<std::string> inputs;
+  int tile_px = 0;
+  int overlap_px = -1;
+  std::string detectors;      // comma-separated, e.g. "SIFT,ORB"; "none" stores no features
+  int max_features = -1;      // per tile
+  std::string source_name;    // tile name prefix (one input only)
+  bool jpeg = false;          // store tiles as JPEG
+  int zoom = -1;              // import-xyz: -1 = highest present
+  double geoid_offset_m = 0;  // import-dem: added to heights (orthometric -> ellipsoidal)
 };
 
 // Usage text listing every command.
@@ -43,6 +56,10 @@ absl::StatusOr<std::vector<double>> ParseOrigin(std::string_view text);
 // included ("EPSG:326zz" north, "EPSG:327zz" south); UPS (EPSG:32661 / 32761) beyond
 // 84 N / 80 S.
 std::string DefaultUtmCrs(double latitude_deg, double longitude_deg);
+
+// Runs one import-* command (db/map_cli_import.cc): opens the initialised map read-write and
+// imports each input in its own transaction, stopping at the first failure.
+absl::Status RunMapImport(const MapCliArgs& args, std::ostream& out);
 
 // Runs geoloc-map with `args` (argv without the program name); returns the exit code.
 int RunMapCli(const std::vector<std::string>& args, std::ostream& out, std::ostream& err);

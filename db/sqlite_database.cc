@@ -242,6 +242,7 @@ absl::StatusOr<ReferenceCounts> SqliteDatabase::CountReferences() {
                           CountRows(db_, "SELECT count(*) FROM street_views"));
   GEOLOC_ASSIGN_OR_RETURN(counts.landmarks, CountRows(db_, "SELECT count(*) FROM landmarks"));
   GEOLOC_ASSIGN_OR_RETURN(counts.markers, CountRows(db_, "SELECT count(*) FROM markers"));
+  GEOLOC_ASSIGN_OR_RETURN(counts.dem_tiles, CountRows(db_, "SELECT count(*) FROM dem_tiles"));
   return counts;
 }
 

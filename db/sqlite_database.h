@@ -37,6 +37,7 @@ struct ResultsCounts {
 // at most INT64_MAX. Inserting features for a reference that does not exist, or any results row
 // for a session that does not exist, is NOT_FOUND; a duplicate (session, seq), marker
 // (dictionary, marker_id), ortho tile name or (kind, reference, detector) is ALREADY_EXISTS.
+// DEM tile heights must hold width * height float32 (INVALID_ARGUMENT otherwise).
 // CreateSession generates a random public_id / resume_token when they are empty and always
 // starts last_seq at 0. InitMap generates map_id and created_utc when empty. QueryFootprints
 // treats boxes as closed (touching counts) and returns no rows for limit 0.
@@ -68,6 +69,9 @@ class SqliteDatabase : public Database {
   absl::StatusOr<MarkerRecord> GetMarker(int64_t id) override;
   absl::StatusOr<FeatureRecord> GetFeatures(ReferenceKind kind, int64_t reference_id,
                                             const std::string& detector) override;
+  absl::StatusOr<std::unique_ptr<ReferenceBatch>> BeginReferenceBatch() override;
+  absl::StatusOr<std::vector<DemTileRecord>> QueryDemTiles(const EnuBox& box,
+                                                           size_t limit) override;
 
   absl::StatusOr<SessionRecord> CreateSession(const SessionRecord& session) override;
   absl::StatusOr<SessionRecord> FindSessionByResumeToken(const std::string& token) override;
@@ -93,7 +97,13 @@ class SqliteDatabase : public Database {
   SqliteDatabase(sqlite3* db, std::string path, bool read_only)
       : db_(db), path_(std::move(path)), read_only_(read_only) {}
 
-  // Helpers called with mutex_ held.
+  friend class SqliteReferenceBatch;  // sqlite_reference_batch.cc
+
+  // Helpers called with mutex_ held (the batch calls the Locked inserts inside its transaction;
+  // their own Transaction nests as a SAVEPOINT there).
+  absl::StatusOr<int64_t> InsertOrthoTileLocked(const OrthoTileRecord& tile);
+  absl::Status InsertFeaturesLocked(const FeatureRecord& features);
+  absl::StatusOr<int64_t> InsertDemTileLocked(const DemTileRecord& tile);
   absl::Status InsertFootprintLocked(ReferenceKind kind, int64_t reference_id,
                                      const EnuBox& box);
   absl::StatusOr<EnuBox> GetFootprintLocked(ReferenceKind kind, int64_t reference_id);

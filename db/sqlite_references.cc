@@ -28,10 +28,14 @@ absl::Status NotFound(const char* what, int64_t id) {
 }  // namespace
 
 absl::StatusOr<int64_t> SqliteDatabase::InsertOrthoTile(const OrthoTileRecord& tile) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return InsertOrthoTileLocked(tile);
+}
+
+absl::StatusOr<int64_t> SqliteDatabase::InsertOrthoTileLocked(const OrthoTileRecord& tile) {
   GEOLOC_RETURN_IF_ERROR(CheckNonEmpty(tile.name, "ortho tile name"));
   GEOLOC_RETURN_IF_ERROR(internal::CheckFinite(tile.geotransform, 6, "ortho tile geotransform"));
   GEOLOC_RETURN_IF_ERROR(internal::CheckEnuBox(tile.footprint, "ortho tile footprint"));
-  std::lock_guard<std::mutex> lock(mutex_);
   GEOLOC_ASSIGN_OR_RETURN(Transaction transaction, Transaction::Begin(db_));
   GEOLOC_ASSIGN_OR_RETURN(Statement insert, Statement::Prepare(db_,
       "INSERT INTO ortho_tiles (name, crs, gt0, gt1, gt2, gt3, gt4, gt5, width_px, height_px,"
@@ -241,6 +245,11 @@ absl::StatusOr<MarkerRecord> SqliteDatabase::GetMarker(int64_t id) {
 }
 
 absl::Status SqliteDatabase::InsertFeatures(const FeatureRecord& features) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return InsertFeaturesLocked(features);
+}
+
+absl::Status SqliteDatabase::InsertFeaturesLocked(const FeatureRecord& features) {
   GEOLOC_RETURN_IF_ERROR(internal::CheckReferenceKind(features.kind));
   GEOLOC_RETURN_IF_ERROR(CheckNonEmpty(features.detector, "feature detector"));
   if (features.count < 0 || features.descriptor_bytes < 0) {
@@ -257,7 +266,6 @@ absl::Status SqliteDatabase::InsertFeatures(const FeatureRecord& features) {
         "descriptors blob has ", features.descriptors.size(), " bytes, expected count ", count,
         " * descriptor_bytes ", features.descriptor_bytes));
   }
-  std::lock_guard<std::mutex> lock(mutex_);
   GEOLOC_ASSIGN_OR_RETURN(Transaction transaction, Transaction::Begin(db_));
   GEOLOC_ASSIGN_OR_RETURN(Statement exists, Statement::Prepare(db_, absl::StrCat(
       "SELECT 1 FROM ", internal::ReferenceTable(features.kind), " WHERE id = ?1")));

@@ -190,22 +190,29 @@ bool Statement::ColumnIsNull(int column) const {
 }
 
 absl::StatusOr<Transaction> Transaction::Begin(sqlite3* db) {
+  if (!sqlite3_get_autocommit(db)) {  // an outer transaction is open: nest
+    absl::Status status = ExecSql(db, "SAVEPOINT geoloc_nested");
+    if (!status.ok()) return status;
+    return Transaction(db, /*savepoint=*/true);
+  }
   absl::Status status = ExecSql(db, "BEGIN IMMEDIATE");
   if (!status.ok()) return status;
-  return Transaction(db);
+  return Transaction(db, /*savepoint=*/false);
 }
 
 Transaction::~Transaction() {
   // Rollback failures cannot be reported from a destructor; SQLite rolls back on its own when
   // an error already ended the transaction, which makes this a harmless no-op then.
   if (db_ != nullptr && !sqlite3_get_autocommit(db_)) {
-    sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
+    sqlite3_exec(db_, savepoint_ ? "ROLLBACK TO geoloc_nested; RELEASE geoloc_nested"
+                                 : "ROLLBACK",
+                 nullptr, nullptr, nullptr);
   }
 }
 
 absl::Status Transaction::Commit() {
   if (db_ == nullptr) return absl::FailedPreconditionError("transaction already finished");
-  absl::Status status = ExecSql(db_, "COMMIT");
+  absl::Status status = ExecSql(db_, savepoint_ ? "RELEASE geoloc_nested" : "COMMIT");
   if (status.ok()) db_ = nullptr;  // on failure the destructor rolls back
   return status;
 }

@@ -69,10 +69,14 @@ class Statement {
 
 // BEGIN IMMEDIATE on construction via Begin(); rolls back in the destructor unless Commit()
 // succeeded. IMMEDIATE takes the write lock up front so a writer never deadlocks on upgrade.
+// Inside an already open transaction (a ReferenceBatch) Begin() nests as a SAVEPOINT instead:
+// Commit() releases it, the destructor rolls back to it, and the outer transaction decides.
 class Transaction {
  public:
   static absl::StatusOr<Transaction> Begin(sqlite3* db);
-  Transaction(Transaction&& other) noexcept : db_(other.db_) { other.db_ = nullptr; }
+  Transaction(Transaction&& other) noexcept : db_(other.db_), savepoint_(other.savepoint_) {
+    other.db_ = nullptr;
+  }
   Transaction& operator=(Transaction&&) = delete;
   Transaction(const Transaction&) = delete;
   ~Transaction();
@@ -80,8 +84,9 @@ class Transaction {
   absl::Status Commit();
 
  private:
-  explicit Transaction(sqlite3* db) : db_(db) {}
+  Transaction(sqlite3* db, bool savepoint) : db_(db), savepoint_(savepoint) {}
   sqlite3* db_;  // null once committed or rolled back
+  bool savepoint_ = false;
 };
 
 }  // namespace geoloc

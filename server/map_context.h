@@ -6,6 +6,7 @@
 
 #include "absl/status/statusor.h"
 #include "common/geo/geodetic.h"
+#include "common/localization/ortho_registrar.h"
 #include "db/database.h"
 #include "geoloc/v1/localization.pb.h"
 
@@ -15,6 +16,8 @@ struct MapContext {
   Database* db = nullptr;  // not owned
   MapMeta meta;
   LocalFrame frame{GeodeticPoint{}};
+  // Engines shared by every session (thread-safe); null when disabled.
+  std::unique_ptr<OrthoRegistrar> ortho;
 };
 
 // Reads the map's metadata; FAILED_PRECONDITION for an uninitialised map file.

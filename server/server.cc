@@ -19,6 +19,10 @@ absl::Status GeolocServer::Start() {
   GEOLOC_RETURN_IF_ERROR(options_.Validate());
   GEOLOC_ASSIGN_OR_RETURN(db_, OpenDatabase(options_.map_path, DatabaseOptions{}));
   GEOLOC_ASSIGN_OR_RETURN(map_, LoadMapContext(db_.get()));
+  if (options_.enable_ortho) {
+    GEOLOC_ASSIGN_OR_RETURN(map_->ortho,
+                            OrthoRegistrar::Create(db_.get(), map_->frame, options_.ortho));
+  }
   pool_ = std::make_unique<ThreadPool>(options_.worker_threads, options_.max_queued_tasks);
   localization_ = std::make_unique<LocalizationService>(map_.get(), pool_.get(), options_);
   map_service_ = std::make_unique<MapServiceImpl>(map_.get(), pool_.get());

@@ -33,6 +33,9 @@ absl::Status ServerOptions::Validate() const {
   if (!(shutdown_deadline_s >= 0 && shutdown_deadline_s <= 3600)) {
     return absl::InvalidArgumentError("shutdown_deadline_s must be in [0, 3600]");
   }
+  if (absl::Status s = ortho.Validate(); !s.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("ortho: ", s.message()));
+  }
   if (absl::Status s = fusion.Validate(); !s.ok()) {
     return absl::InvalidArgumentError(absl::StrCat("fusion: ", s.message()));
   }
@@ -44,11 +47,12 @@ std::string ServerOptions::ToString() const {
       "  map: %s\n  listen: %s\n  worker_threads: %d\n  max_queued_tasks: %d\n"
       "  max_inflight_keyframes: %d\n  max_sessions: %d\n  max_message_mib: %.2f\n"
       "  store_images: %s\n  reflection: %s\n  shutdown_deadline_s: %.1f\n"
-      "  fusion_method: %s\n",
+      "  fusion_method: %s\n  ortho: %s\n",
       map_path, listen, worker_threads, max_queued_tasks, max_inflight_keyframes, max_sessions,
       max_message_bytes / double(1 << 20), store_images ? "true" : "false",
       enable_reflection ? "true" : "false", shutdown_deadline_s,
-      fusion.method == FusionMethod::kPaperScale ? "paper" : "pose_graph");
+      fusion.method == FusionMethod::kPaperScale ? "paper" : "pose_graph",
+      enable_ortho ? "on" : "off");
 }
 
 namespace {
@@ -94,6 +98,7 @@ const std::map<std::string, Setter>& Setters() {
       {"store_images", [](const std::string& v, ServerOptions* o) { return ParseBool("store_images", v, &o->store_images); }},
       {"reflection", [](const std::string& v, ServerOptions* o) { return ParseBool("reflection", v, &o->enable_reflection); }},
       {"shutdown_deadline_s", [](const std::string& v, ServerOptions* o) { return ParseDouble("shutdown_deadline_s", v, &o->shutdown_deadline_s); }},
+      {"ortho", [](const std::string& v, ServerOptions* o) { return ParseBool("ortho", v, &o->enable_ortho); }},
       {"fusion_method", [](const std::string& v, ServerOptions* o) {
          if (v == "pose_graph") {
            o->fusion.method = FusionMethod::kPoseGraph;
@@ -116,7 +121,7 @@ const std::map<std::string, std::string>& FlagKeys() {
       {"--max-inflight", "max_inflight_keyframes"}, {"--max-sessions", "max_sessions"},
       {"--max-message-mib", "max_message_mib"}, {"--store-images", "store_images"},
       {"--reflection", "reflection"}, {"--shutdown-deadline-s", "shutdown_deadline_s"},
-      {"--fusion-method", "fusion_method"}};
+      {"--fusion-method", "fusion_method"}, {"--no-ortho", "ortho"}};
   return *keys;
 }
 
@@ -171,8 +176,9 @@ absl::StatusOr<ServerOptions> ParseServerArgs(const std::vector<std::string>& ar
     if (it == FlagKeys().end()) {
       return absl::InvalidArgumentError(absl::StrCat("unknown argument '", flag, "'"));
     }
-    const bool is_bool = it->second == "store_images" || it->second == "reflection";
-    std::string value = "true";
+    const bool is_bool =
+        it->second == "store_images" || it->second == "reflection" || it->second == "ortho";
+    std::string value = it->second == "ortho" ? "false" : "true";  // --no-ortho
     if (!is_bool) {
       if (i + 1 >= args.size()) return absl::InvalidArgumentError(absl::StrCat(flag, " needs a value"));
       value = args[++i];
@@ -187,11 +193,11 @@ std::string ServerUsage() {
   return "usage: geoloc-server --map MAP.sqlite [--listen 127.0.0.1:50051] [--config FILE.yaml]\n"
          "         [--threads N] [--max-queued N] [--max-inflight N] [--max-sessions N]\n"
          "         [--max-message-mib N] [--store-images] [--reflection] [--port-file PATH]\n"
-         "         [--shutdown-deadline-s S] [--fusion-method pose_graph|paper]\n"
+         "         [--shutdown-deadline-s S] [--fusion-method pose_graph|paper] [--no-ortho]\n"
          "Serves the geoloc.v1 Localization and MapService APIs plus grpc.health.v1 over the map.\n"
          "YAML keys: map, listen, port_file, worker_threads, max_queued_tasks,\n"
          "  max_inflight_keyframes, max_sessions, max_message_mib, store_images, reflection,\n"
-         "  shutdown_deadline_s, fusion_method. Flags override the file.\n";
+         "  shutdown_deadline_s, fusion_method, ortho (true/false). Flags override the file.\n";
 }
 
 }  // namespace geoloc

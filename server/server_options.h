@@ -9,6 +9,7 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "common/fusion/fusion_options.h"
+#include "common/localization/ortho_registrar_options.h"
 
 namespace geoloc {
 
@@ -25,6 +26,8 @@ struct ServerOptions {
   bool enable_reflection = false;          // gRPC server reflection
   double shutdown_deadline_s = 10;         // drain time on SIGINT/SIGTERM
   FusionOptions fusion;                    // per-session fusion; YAML/flag `fusion_method`
+  bool enable_ortho = true;                // orthophoto registration of JPEG keyframes
+  OrthoRegistrarOptions ortho;             // its parameters (defaults as measured)
 
   // OK when every value is in range; INVALID_ARGUMENT naming the first bad one.
   absl::Status Validate() const;

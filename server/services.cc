@@ -7,6 +7,7 @@
 #include "absl/strings/str_format.h"
 #include "server/fly_reactor.h"
 #include "server/grpc_status.h"
+#include "server/ortho_adapter.h"
 #include "server/validation.h"
 
 namespace geoloc {
@@ -71,12 +72,23 @@ absl::StatusOr<v1::LocalizeFrameResponse> LocalizeSingleFrame(const MapContext& 
     return absl::NotFoundError(absl::StrCat("map has no reference data ", where));
   }
   v1::LocalizeFrameResponse response;
-  v1::KeyframePose* pose = response.mutable_pose();
-  pose->set_status(v1::POSE_STATUS_NOT_INITIALIZED);
-  pose->set_last_fix_source(v1::FIX_SOURCE_NONE);
-  pose->set_reason(absl::StrCat(
-      "reference data exists ", where,
-      " but this server has no registration engine yet, so the photo was not localized"));
+  const std::optional<OrthoPrior> prior = SearchPrior(map, r);
+  if (map.ortho && prior) {
+    auto registration = map.ortho->RegisterEncoded(r.jpeg(), ToCameraModel(r.camera()), *prior, {});
+    if (!registration.ok()) return registration.status();
+    if (registration->success) {
+      *response.mutable_pose() = RegistrationToWirePose(map, *registration);
+      response.set_inliers(registration->pose_inliers);
+      return response;
+    }
+    response.mutable_pose()->set_reason(absl::StrCat("ortho: ", registration->reason));
+  } else {
+    response.mutable_pose()->set_reason(absl::StrCat(
+        "reference data exists ", where, " but ",
+        prior ? "no engine for it is enabled" : "a single photo needs a prior to search around"));
+  }
+  response.mutable_pose()->set_status(v1::POSE_STATUS_NOT_INITIALIZED);
+  response.mutable_pose()->set_last_fix_source(v1::FIX_SOURCE_NONE);
   return response;
 }
 

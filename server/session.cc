@@ -1,11 +1,14 @@
 // Session: SessionStart handling, keyframe validation + persistence, pose answers.
 #include "server/session.h"
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <random>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "server/ortho_adapter.h"
 #include "server/pose_convert.h"
 #include "server/validation.h"
 
@@ -121,6 +124,7 @@ absl::StatusOr<v1::SessionAccepted> Session::Start(const v1::SessionStart& start
     record_ = *created;
   }
   camera_ = start.camera();
+  camera_model_ = ToCameraModel(camera_);
   store_images_ = options_.allow_store_images && start.store_images();
   accepted.set_session_id(record_.public_id);
   accepted.set_resume_token(record_.resume_token);
@@ -170,7 +174,50 @@ v1::KeyframePose Session::EstimatePose(const v1::Keyframe& keyframe) {
     pose.set_reason(absl::StrCat("fusion refused the keyframe: ", fused.status().message()));
     return pose;
   }
-  return ToWirePose(*map_, *fused);
+  std::string note;
+  const FusedPose answer = AddOrthoFix(keyframe, *fused, &note);
+  v1::KeyframePose pose = ToWirePose(*map_, answer);
+  if (!note.empty() && pose.status() != v1::POSE_STATUS_LOCALIZED) {
+    pose.set_reason(pose.reason().empty() ? note : absl::StrCat(pose.reason(), "; ", note));
+  }
+  return pose;
+}
+
+FusedPose Session::AddOrthoFix(const v1::Keyframe& keyframe, const FusedPose& fused,
+                               std::string* note) {
+  if (!map_->ortho || !keyframe.has_jpeg()) return fused;
+  const std::optional<OrthoPrior> prior = SearchPrior(*map_, keyframe, fused);
+  if (!prior) {
+    *note = "ortho: no GNSS prior or fused pose to search around";
+    return fused;
+  }
+  auto registration = map_->ortho->RegisterEncoded(keyframe.jpeg(), camera_model_, *prior,
+                                                   ToDetectionBoxes(keyframe));
+  if (!registration.ok()) {
+    *note = absl::StrCat("ortho: ", registration.status().message());
+    return fused;
+  }
+  if (!registration->success) {
+    *note = absl::StrCat("ortho: ", registration->reason);
+    return fused;
+  }
+  if (absl::Status s = fusion_->AddFix(ToFix(keyframe.seq(), *registration)); !s.ok()) {
+    *note = absl::StrCat("ortho fix refused by fusion: ", s.message());
+    return fused;
+  }
+  auto refreshed = fusion_->RefreshPose(keyframe.seq());
+  if (refreshed.ok() && refreshed->state != PoseState::kNotInitialized) return *refreshed;
+  // Fusion cannot place the VO track yet, but this keyframe has an absolute pose of its own.
+  FusedPose single = refreshed.ok() ? *refreshed : fused;
+  single.state = PoseState::kLocalized;
+  single.enu_from_cam = registration->enu_from_cam;
+  single.position_covariance = registration->covariance.topLeftCorner<3, 3>();
+  single.heading_sigma_deg =
+      std::sqrt(std::max(registration->covariance(5, 5), 0.0)) * 180.0 / M_PI;
+  single.last_fix_source = FixSource::kOrtho;
+  single.fix_count = std::max<uint64_t>(single.fix_count, 1);
+  single.reason = absl::StrCat("this keyframe's ortho fix alone (fusion: ", single.reason, ")");
+  return single;
 }
 
 absl::Status Session::ReplayPersistedKeyframes() {

@@ -9,6 +9,7 @@
 
 #include "absl/status/statusor.h"
 #include "common/fusion/session_fusion.h"
+#include "common/localization/ortho_types.h"
 #include "geoloc/v1/localization.pb.h"
 #include "server/map_context.h"
 
@@ -49,6 +50,9 @@ class Session {
 
  private:
   v1::KeyframePose EstimatePose(const v1::Keyframe& keyframe);
+  // Registers the keyframe to the orthophoto around its prior and hands a fix to fusion; returns
+  // the fused pose refreshed with it, or `fused` and a note saying why there is no fix.
+  FusedPose AddOrthoFix(const v1::Keyframe& keyframe, const FusedPose& fused, std::string* note);
   // Feeds the keyframes already persisted for a resumed session back into fusion.
   absl::Status ReplayPersistedKeyframes();
 
@@ -56,6 +60,7 @@ class Session {
   SessionOptions options_;
   SessionRecord record_;
   v1::CameraIntrinsics camera_;
+  CameraModel camera_model_;
   bool store_images_ = false;
   std::unique_ptr<SessionFusion> fusion_;
 };

@@ -302,6 +302,17 @@ absl::StatusOr<FusedPose> SessionFusion::AddKeyframe(const KeyframeInput& keyfra
   return MakePose(k);
 }
 
+absl::StatusOr<FusedPose> SessionFusion::RefreshPose(uint64_t seq) {
+  std::lock_guard<std::mutex> lock(mu_);
+  const int k = FindKeyframe(seq);
+  if (k < 0) return absl::NotFoundError(absl::StrCat("no keyframe with seq ", seq));
+  if (options_.method == FusionMethod::kPoseGraph && window_dirty_ &&
+      segments_[keyframes_[k].segment].initialized) {
+    SolveWindow();
+  }
+  return MakePose(k);
+}
+
 absl::Status SessionFusion::AddFix(const Fix& fix) {
   std::lock_guard<std::mutex> lock(mu_);
   GEOLOC_RETURN_IF_ERROR(ValidateFix(fix));

@@ -63,6 +63,9 @@ class SessionFusion {
 
   // NOT_FOUND for an unknown seq.
   absl::StatusOr<FusedPose> PoseOf(uint64_t seq) const;
+  // As PoseOf, after re-solving the sliding window when fixes arrived for its keyframes since
+  // the last solve (bounded cost, as AddKeyframe), so a keyframe's answer includes its own fix.
+  absl::StatusOr<FusedPose> RefreshPose(uint64_t seq);
   // The newest keyframe's current pose; nullopt before the first keyframe.
   std::optional<FusedPose> LatestPose() const;
   // All keyframes' current poses, in seq order (evaluation, resume).

@@ -237,3 +237,48 @@ TEST(SessionFusion, OptimizeRunsConcurrentlyWithNewKeyframes) {
 
 }  // namespace
 }  // namespace geoloc
+
+namespace geoloc {
+namespace {
+
+TEST(SessionFusion, RefreshPoseIncludesTheKeyframesOwnFix) {
+  const fusion_testing::SyntheticFlight f = [] {
+    fusion_testing::StreetFlightOptions o;
+    o.length_m = 400;
+    o.seed = 5;
+    return fusion_testing::MakeStreetFlight(o);
+  }();
+  SessionFusion fusion{FusionOptions()};
+  const int n = static_cast<int>(f.keyframes.size());
+  constexpr int kFixFree = 40;  // the newest keyframes drift on VO alone
+  for (int k = 0; k < n; ++k) {
+    ASSERT_TRUE(fusion.AddKeyframe(f.keyframes[k]).ok());
+    if (k % 3 == 0 && k < n - kFixFree) {
+      Fix fix;
+      fix.seq = f.keyframes[k].seq;
+      fix.position_in_enu = f.enu_from_cam[k].translation;
+      fix.covariance = Eigen::Matrix3d::Identity() * 0.04;
+      ASSERT_TRUE(fusion.AddFix(fix).ok());
+    }
+  }
+  // A true fix on the newest keyframe: PoseOf does not use it yet, RefreshPose re-solves the
+  // window and the answer moves onto it.
+  const uint64_t last_seq = f.keyframes.back().seq;
+  Fix fix;
+  fix.seq = last_seq;
+  fix.position_in_enu = f.enu_from_cam.back().translation;
+  fix.covariance = Eigen::Matrix3d::Identity() * 0.04;
+  ASSERT_TRUE(fusion.AddFix(fix).ok());
+  const FusedPose stale = *fusion.PoseOf(last_seq);
+  ASSERT_NE(stale.state, PoseState::kNotInitialized) << stale.reason;
+  const double stale_m = (stale.enu_from_cam.translation - fix.position_in_enu).norm();
+  const FusedPose fresh = *fusion.RefreshPose(last_seq);
+  const double fresh_m = (fresh.enu_from_cam.translation - fix.position_in_enu).norm();
+  EXPECT_GT(stale_m, 0.3) << "the fix-free stretch should have drifted";
+  EXPECT_LT(fresh_m, 0.5 * stale_m) << "stale " << stale_m << " m";
+  EXPECT_EQ(fresh.state, PoseState::kLocalized);
+  EXPECT_EQ(fusion.RefreshPose(last_seq + 1000).status().code(), absl::StatusCode::kNotFound);
+}
+
+}  // namespace
+}  // namespace geoloc

@@ -1,6 +1,10 @@
 geoloc_add_library(NAME image
-  SRCS jpeg_header.cc
-  PUBLIC_LINK_LIBS absl::status absl::statusor
-  PRIVATE_LINK_LIBS absl::str_format)
+  SRCS jpeg_header.cc feature_extractor.cc feature_matcher.cc
+  PUBLIC_LINK_LIBS absl::status absl::statusor opencv_core
+  PRIVATE_LINK_LIBS absl::str_format absl::strings opencv_imgproc opencv_features2d opencv_flann)
 geoloc_add_test(NAME image/jpeg_header SRCS jpeg_header_test.cc
   LINK_LIBS geoloc::image opencv_core opencv_imgcodecs)
+geoloc_add_test(NAME image/feature_extractor SRCS feature_extractor_test.cc
+  LINK_LIBS geoloc::image opencv_imgproc)
+geoloc_add_test(NAME image/feature_matcher SRCS feature_matcher_test.cc
+  LINK_LIBS geoloc::image opencv_imgproc opencv_calib3d)

@@ -12,3 +12,6 @@ add_dependencies(test_integration_bad_input ${integration_bins})
 geoloc_add_test(NAME integration/shutdown SRCS shutdown_test.cc
   LINK_LIBS geoloc::integration_testing geoloc::db LABELS integration)
 add_dependencies(test_integration_shutdown ${integration_bins})
+geoloc_add_test(NAME integration/ortho_flight SRCS ortho_flight_test.cc
+  LINK_LIBS geoloc::integration_testing geoloc::geo absl::strings LABELS integration)
+add_dependencies(test_integration_ortho_flight ${integration_bins} geoloc-sim)

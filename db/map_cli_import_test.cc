@@ -1,0 +1,121 @@
+// Tests of the geoloc-map import commands in-process: option parsing, import-ortho of a small
+// GeoTIFF (counts, idempotent re-run), a corrupt input failing with exit 1 and the map
+// unchanged, import-worldfile needing --crs, and import-dem.
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <gdal_priv.h>
+#include <ogr_spatialref.h>
+
+#include "db/map_cli.h"
+#include "db/sqlite_database.h"
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+
+namespace geoloc {
+namespace {
+
+namespace fs = std::filesystem;
+using ::testing::HasSubstr;
+
+// A 600 x 500 px noise GeoTIFF (UTM 32N, 0.2 m) near (47.3769, 8.5417), or a float DEM.
+void WriteTiff(const std::string& path, bool dem) {
+  GDALAllRegister();
+  GDALDataset* ds = GetGDALDriverManager()->GetDriverByName("GTiff")->Create(
+      path.c_str(), 600, 500, dem ? 1 : 3, dem ? GDT_Float32 : GDT_Byte, nullptr);
+  double gt[6] = {465530, 0.2, 0, 5247720, 0, -0.2};
+  ds->SetGeoTransform(gt);
+  OGRSpatialReference srs;
+  srs.importFromEPSG(32632);
+  ds->SetSpatialRef(&srs);
+  std::vector<float> values(600 * 500);
+  for (size_t i = 0; i < values.size(); ++i) values[i] = dem ? 450 + i % 7 : (i * 7919) % 251;
+  for (int b = 1; b <= (dem ? 1 : 3); ++b) {
+    EXPECT_EQ(ds->GetRasterBand(b)->RasterIO(GF_Write, 0, 0, 600, 500, values.data(), 600, 500,
+                                             GDT_Float32, 0, 0),
+              CE_None);
+  }
+  GDALClose(ds);
+}
+
+struct CliRun {
+  int code;
+  std::string out, err;
+};
+
+CliRun Cli(const std::vector<std::string>& args) {
+  std::ostringstream out, err;
+  const int code = RunMapCli(args, out, err);
+  return {code, out.str(), err.str()};
+}
+
+TEST(MapCliImportTest, ParsesImportCommands) {
+  auto a = ParseMapCliArgs({"import-ortho", "m.sqlite", "a.tif", "b.tif", "--tile-px", "256",
+                            "--overlap-px=32", "--detectors", "SIFT,ORB", "--jpeg"});
+  ASSERT_TRUE(a.ok()) << a.status();
+  EXPECT_EQ(a->command, MapCliArgs::Command::kImportOrtho);
+  EXPECT_EQ(a->inputs, (std::vector<std::string>{"a.tif", "b.tif"}));
+  EXPECT_EQ(a->tile_px, 256);
+  EXPECT_EQ(a->overlap_px, 32);
+  EXPECT_EQ(a->detectors, "SIFT,ORB");
+  EXPECT_TRUE(a->jpeg);
+  auto x = ParseMapCliArgs({"import-xyz", "m.sqlite", "tiles", "--zoom", "20"});
+  ASSERT_TRUE(x.ok());
+  EXPECT_EQ(x->zoom, 20);
+  auto d = ParseMapCliArgs({"import-dem", "m.sqlite", "dem.tif", "--geoid-offset-m", "47.5"});
+  ASSERT_TRUE(d.ok());
+  EXPECT_EQ(d->geoid_offset_m, 47.5);
+  for (const std::vector<std::string>& bad : std::vector<std::vector<std::string>>{
+           {"import-ortho", "m.sqlite"},
+           {"import-ortho", "m.sqlite", "a.tif", "--tile-px", "big"},
+           {"import-ortho", "m.sqlite", "a.tif", "b.tif", "--name", "x"},
+           {"import-ortho", "m.sqlite", "a.tif", "--zoom", "3"},
+           {"import-dem", "m.sqlite", "a.tif", "--jpeg"},
+           {"import-xyz", "m.sqlite", "a", "b"}}) {
+    EXPECT_FALSE(ParseMapCliArgs(bad).ok()) << bad.size();
+  }
+}
+
+TEST(MapCliImportTest, ImportsGeoTiffIdempotentlyAndRefusesCorruptInput) {
+  const fs::path dir =
+      fs::path(::testing::TempDir()) / ("map_cli_import_" + std::to_string(getpid()));
+  fs::create_directories(dir);
+  const std::string map = (dir / "map.sqlite").string();
+  const std::string tif = (dir / "site.tif").string();
+  const std::string dem = (dir / "dem.tif").string();
+  WriteTiff(tif, false);
+  WriteTiff(dem, true);
+  ASSERT_EQ(Cli({"init", map, "--origin", "47.3769,8.5417,455"}).code, kExitOk);
+  CliRun first = Cli({"import-ortho", map, tif, "--max-features", "200"});
+  ASSERT_EQ(first.code, kExitOk) << first.err;
+  EXPECT_THAT(first.out, HasSubstr("imported " + tif + " as site.tif: 2 tiles (0 replaced"));
+  CliRun again = Cli({"import-ortho", map, tif, "--max-features", "200"});
+  ASSERT_EQ(again.code, kExitOk) << again.err;
+  EXPECT_THAT(again.out, HasSubstr("2 tiles (2 replaced"));
+  std::ofstream(dir / "bad.tif") << "definitely not a tiff";
+  CliRun bad = Cli({"import-ortho", map, (dir / "bad.tif").string()});
+  EXPECT_EQ(bad.code, kExitFailure);
+  EXPECT_THAT(bad.err, HasSubstr("map unchanged"));
+  CliRun worldfile = Cli({"import-worldfile", map, tif});
+  EXPECT_EQ(worldfile.code, kExitFailure);
+  EXPECT_THAT(worldfile.err, HasSubstr("--crs"));
+  CliRun d = Cli({"import-dem", map, dem, "--tile-px", "256"});
+  ASSERT_EQ(d.code, kExitOk) << d.err;
+  EXPECT_THAT(d.out, HasSubstr("6 DEM tiles"));
+  {
+    DatabaseOptions read_only;
+    read_only.read_only = true;
+    auto db = SqliteDatabase::Open(map, read_only);
+    ASSERT_TRUE(db.ok());
+    EXPECT_EQ((*db)->CountReferences()->ortho_tiles, 2u);
+    EXPECT_EQ((*db)->CountReferences()->dem_tiles, 6u);
+  }
+  EXPECT_EQ(Cli({"import-ortho", (dir / "missing.sqlite").string(), tif}).code, kExitFailure);
+  fs::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace geoloc

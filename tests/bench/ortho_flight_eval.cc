@@ -1,0 +1,304 @@
+// geoloc-ortho-eval: scores OrthoRegistrar and object geolocation on a geoloc-sim flight against
+// its ground truth, without the server: per keyframe a prior (GNSS fix, or the true position
+// plus a uniform error of up to +-E m per axis as in seed 001's faulty-GNSS experiment), the
+// registration, its pose error; per static vehicle the OML estimate (through the registration)
+// and the ODL baseline (GNSS position + attitude prior ray cast onto the DEM) vs the truth.
+//   geoloc-ortho-eval --map MAP.sqlite --flight FDIR [--prior gnss|truth] [--prior-error-m E]
+//     [--frames N] [--detector SIFT|AKAZE|ORB] [--model homography|affine] [--filter-vehicles]
+//     [--no-altitude] [--no-attitude] [--seed S] [--csv OUT.csv]
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <map>
+#include <random>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_split.h"
+#include "common/localization/object_geolocator.h"
+#include "common/localization/ortho_registrar.h"
+#include "common/localization/terrain.h"
+#include "db/sqlite_database.h"
+
+namespace geoloc {
+namespace {
+
+using Rows = std::vector<std::vector<std::string>>;
+
+Rows ReadCsv(const std::string& path) {
+  Rows rows;
+  std::ifstream in(path);
+  std::string line;
+  bool header = true;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    if (header) {
+      header = false;
+      continue;
+    }
+    rows.push_back(absl::StrSplit(line, ','));
+  }
+  return rows;
+}
+
+double D(const std::string& s) {
+  double v = 0;
+  (void)absl::SimpleAtod(s, &v);
+  return v;
+}
+
+bool ReadCamera(const std::string& path, CameraModel* camera) {
+  std::ifstream in(path);
+  std::string line;
+  std::map<std::string, std::string> kv;
+  while (std::getline(in, line)) {
+    const size_t colon = line.find(':');
+    if (line.empty() || line[0] == '#' || colon == std::string::npos) continue;
+    kv[line.substr(0, colon)] = line.substr(colon + 1);
+  }
+  camera->width = static_cast<int>(D(kv["width"]));
+  camera->height = static_cast<int>(D(kv["height"]));
+  camera->K = cv::Matx33d(D(kv["fx"]), 0, D(kv["cx"]), 0, D(kv["fy"]), D(kv["cy"]), 0, 0, 1);
+  std::string dist = kv["distortion"];
+  dist.erase(std::remove_if(dist.begin(), dist.end(), [](char c) { return c == '[' || c == ']'; }),
+             dist.end());
+  std::vector<double> coefficients;
+  for (const std::string& v : std::vector<std::string>(absl::StrSplit(dist, ','))) {
+    coefficients.push_back(D(v));
+  }
+  if (coefficients.size() == 5) camera->dist = cv::Mat(coefficients, true).reshape(1, 1);
+  return camera->Validate().ok();
+}
+
+double Percentile(std::vector<double> v, double p) {
+  if (v.empty()) return NAN;
+  std::sort(v.begin(), v.end());
+  return v[std::min(v.size() - 1, static_cast<size_t>(p * (v.size() - 1) + 0.5))];
+}
+
+double Mean(const std::vector<double>& v) {
+  double s = 0;
+  for (double x : v) s += x;
+  return v.empty() ? NAN : s / v.size();
+}
+
+int Main(int argc, char** argv) {
+  std::map<std::string, std::string> flags;
+  for (int i = 1; i < argc; ++i) {
+    std::string a = argv[i];
+    if (a == "--filter-vehicles" || a == "--no-altitude" || a == "--no-attitude" ||
+        a == "--no-mutual" || a == "--verbose") {
+      flags[a] = "1";
+    } else if (a.rfind("--", 0) == 0 && i + 1 < argc) {
+      flags[a] = argv[++i];
+    } else {
+      std::fprintf(stderr, "bad argument %s (see the file comment for usage)\n", a.c_str());
+      return 2;
+    }
+  }
+  if (!flags.count("--map") || !flags.count("--flight")) {
+    std::fprintf(stderr, "usage: geoloc-ortho-eval --map MAP.sqlite --flight FDIR [options]\n");
+    return 2;
+  }
+  const std::string fdir = flags["--flight"];
+  DatabaseOptions read_only;
+  read_only.read_only = true;
+  auto db = SqliteDatabase::Open(flags["--map"], read_only);
+  if (!db.ok()) return std::fprintf(stderr, "%s\n", db.status().ToString().c_str()), 1;
+  auto meta = (*db)->GetMapMeta();
+  if (!meta.ok()) return std::fprintf(stderr, "%s\n", meta.status().ToString().c_str()), 1;
+  const LocalFrame frame(
+      {meta->origin_latitude_deg, meta->origin_longitude_deg, meta->origin_height_m});
+  CameraModel camera;
+  if (!ReadCamera(fdir + "/camera.yaml", &camera))
+    return std::fprintf(stderr, "bad camera.yaml\n"), 1;
+
+  OrthoRegistrarOptions options;
+  if (flags.count("--detector"))
+    options.features.detector = *ParseFeatureDetector(flags["--detector"]);
+  if (flags["--model"] == "affine") options.model = OrthoModel::kAffine;
+  options.filter_vehicles = flags.count("--filter-vehicles") > 0;
+  // Tuning knobs (defaults are OrthoRegistrarOptions').
+  if (flags.count("--gsd-ratio")) options.matching_gsd_ratio = D(flags["--gsd-ratio"]);
+  if (flags.count("--lowe-ratio")) options.matching.ratio = D(flags["--lowe-ratio"]);
+  if (flags.count("--min-inliers"))
+    options.min_inliers = static_cast<int>(D(flags["--min-inliers"]));
+  if (flags.count("--max-features"))
+    options.features.max_features = static_cast<int>(D(flags["--max-features"]));
+  if (flags.count("--ransac-px")) options.ransac_threshold_px = D(flags["--ransac-px"]);
+  if (flags.count("--min-edge")) options.min_edge_correlation = D(flags["--min-edge"]);
+  if (flags.count("--tilts")) options.features.affine_tilts = static_cast<int>(D(flags["--tilts"]));
+  if (flags.count("--no-mutual")) options.matching.mutual = false;
+  auto registrar = OrthoRegistrar::Create(db->get(), frame, options);
+  if (!registrar.ok())
+    return std::fprintf(stderr, "%s\n", registrar.status().ToString().c_str()), 1;
+
+  const Rows truth = ReadCsv(fdir + "/groundtruth.csv");
+  std::map<std::string, std::vector<std::string>> gnss;
+  for (const auto& r : ReadCsv(fdir + "/gnss.csv")) gnss[r[0]] = r;
+  std::map<std::string, std::vector<DetectionBox>> detections;
+  for (const auto& r : ReadCsv(fdir + "/detections.csv")) {
+    DetectionBox box;
+    box.track_id = static_cast<uint64_t>(D(r[1]));
+    box.class_name = r[2];
+    box.x_min_px = D(r[3]), box.y_min_px = D(r[4]), box.x_max_px = D(r[5]), box.y_max_px = D(r[6]);
+    box.score = D(r[7]);
+    detections[r[0]].push_back(box);
+  }
+  std::map<uint64_t, Eigen::Vector3d> objects;  // static vehicles only
+  for (const auto& r : ReadCsv(fdir + "/objects_truth.csv")) {
+    if (r.size() >= 9 && r[8] == "0") {
+      objects[static_cast<uint64_t>(D(r[0]))] = frame.ToEnu({D(r[2]), D(r[3]), D(r[4])});
+    }
+  }
+  const std::string prior_mode = flags.count("--prior") ? flags["--prior"] : "gnss";
+  const double prior_error = flags.count("--prior-error-m") ? D(flags["--prior-error-m"]) : 0;
+  const int max_frames = flags.count("--frames") ? static_cast<int>(D(flags["--frames"])) : 1 << 30;
+  std::mt19937 rng(flags.count("--seed") ? static_cast<uint32_t>(D(flags["--seed"])) : 1);
+  std::uniform_real_distribution<double> uniform(-prior_error, prior_error);
+  std::normal_distribution<double> attitude_noise(0, 0.5 * M_PI / 180);
+  std::ofstream csv;
+  if (flags.count("--csv")) {
+    csv.open(flags["--csv"]);
+    csv << "seq,success,status,error_m,heading_error_deg,up_error_m,inliers,edge,sigma_e_m,total_"
+           "ms,rot_error_deg,pose_inliers,rms_px\n";
+  }
+
+  // DEM for the ODL baseline (the same terrain the registrar uses).
+  auto dem_records = (*db)->QueryDemTiles({-1e7, -1e7, 1e7, 1e7}, 10000);
+  std::vector<std::shared_ptr<const DemRaster>> dems;
+  if (dem_records.ok()) {
+    for (const DemTileRecord& r : *dem_records) {
+      if (auto d = DemRaster::Create(r, frame); d.ok()) dems.push_back(*d);
+    }
+  }
+  const DemTerrain terrain(dems, 0.0);
+  ObjectGeolocatorOptions object_options;
+  if (flags["--contact"] == "centre") object_options.contact = GroundContact::kCentre;
+  if (flags["--contact"] == "bottom") object_options.contact = GroundContact::kBottomCentre;
+  if (flags.count("--centre-height")) object_options.centre_height_m = D(flags["--centre-height"]);
+  ObjectGeolocator oml(object_options), odl(object_options);
+  std::vector<double> errors, heading_errors, up_errors, latencies, stage[7];
+  int frames = 0, registered = 0;
+  std::map<std::string, int> failures;
+  for (const auto& row : truth) {
+    if (frames >= max_frames) break;
+    const std::string& t = row[0];
+    const int seq = static_cast<int>(D(row[1]));
+    const Eigen::Vector3d truth_enu = frame.ToEnu({D(row[2]), D(row[3]), D(row[4])});
+    const Eigen::Quaterniond truth_q(D(row[8]), D(row[9]), D(row[10]), D(row[11]));
+    const Rigid3d truth_pose(truth_q.normalized(), truth_enu);
+    OrthoPrior prior;
+    Eigen::Vector3d prior_enu = truth_enu;
+    double sigma = std::max(2.0, 0.7 * prior_error);
+    if (prior_mode == "gnss") {
+      auto g = gnss.find(t);
+      if (g == gnss.end()) continue;  // dropout: the session would predict instead
+      prior_enu = frame.ToEnu({D(g->second[1]), D(g->second[2]), D(g->second[3])});
+      sigma = std::max(sigma, D(g->second[4]));
+    }
+    prior_enu += Eigen::Vector3d(uniform(rng), uniform(rng), 0);
+    prior.position_in_enu = prior_enu;
+    prior.horizontal_sigma_m = sigma;
+    prior.height_known = flags.count("--no-altitude") == 0;
+    const Eigen::Quaterniond attitude =
+        truth_q *
+        Eigen::Quaterniond(Eigen::AngleAxisd(attitude_noise(rng), Eigen::Vector3d::UnitX()) *
+                           Eigen::AngleAxisd(attitude_noise(rng), Eigen::Vector3d::UnitY()) *
+                           Eigen::AngleAxisd(attitude_noise(rng), Eigen::Vector3d::UnitZ()));
+    if (!flags.count("--no-attitude")) prior.enu_from_cam = attitude;
+    prior.attitude_sigma_deg = 0.5;
+    std::ifstream in(absl::StrFormat("%s/frames/%06d.jpg", fdir, seq), std::ios::binary);
+    const std::string jpeg((std::istreambuf_iterator<char>(in)), {});
+    const std::vector<DetectionBox>& boxes = detections[t];
+    auto r = (*registrar)->RegisterEncoded(jpeg, camera, prior, boxes);
+    ++frames;
+    if (!r.ok()) {
+      std::fprintf(stderr, "frame %d: %s\n", seq, r.status().ToString().c_str());
+      continue;
+    }
+    latencies.push_back(r->timings.total_ms);
+    const double s[7] = {r->timings.decode_ms,   r->timings.map_ms,   r->timings.features_ms,
+                         r->timings.matching_ms, r->timings.model_ms, r->timings.verify_ms,
+                         r->timings.pose_ms};
+    for (int k = 0; k < 7; ++k) stage[k].push_back(s[k]);
+    double error = NAN, heading = NAN, up = NAN;
+    if (r->success) {
+      ++registered;
+      error = (r->enu_from_cam.translation - truth_enu).head<2>().norm();
+      up = r->enu_from_cam.translation.z() - truth_enu.z();
+      const Eigen::Vector3d f1 = r->enu_from_cam.rotation * Eigen::Vector3d::UnitY();
+      const Eigen::Vector3d f2 = truth_q * Eigen::Vector3d::UnitY();
+      heading = std::abs(std::remainder(std::atan2(f1.x(), f1.y()) - std::atan2(f2.x(), f2.y()),
+                                        2 * M_PI)) *
+                180 / M_PI;
+      errors.push_back(error);
+      heading_errors.push_back(heading);
+      up_errors.push_back(std::abs(up));
+      oml.AddDetections(*r, camera, boxes, &terrain);
+    } else {
+      ++failures[OrthoStatusName(r->status)];
+      if (flags.count("--verbose")) std::printf("frame %d: %s\n", seq, r->reason.c_str());
+    }
+    // ODL: the prior position (GNSS, with its error) and the attitude prior.
+    const Rigid3d odl_pose(attitude, Eigen::Vector3d(prior_enu.x(), prior_enu.y(), truth_enu.z()));
+    for (const DetectionBox& box : boxes) {
+      if (auto g = ObjectGroundPoint(odl_pose, camera, box, terrain, object_options)) {
+        ObjectObservation o;
+        o.track_id = box.track_id;
+        o.class_name = box.class_name;
+        o.point_enu = *g;
+        o.sigma_m = 1;
+        odl.Add(o);
+      }
+    }
+    if (csv.is_open()) {
+      csv << absl::StrFormat("%d,%d,%s,%.4f,%.3f,%.3f,%d,%.3f,%.4f,%.1f,%.3f,%d,%.2f\n", seq,
+                             r->success ? 1 : 0, OrthoStatusName(r->status), error, heading, up,
+                             r->inliers, r->edge_correlation, std::sqrt(r->covariance(0, 0)),
+                             r->timings.total_ms,
+                             r->enu_from_cam.rotation.angularDistance(truth_q) * 180 / M_PI,
+                             r->pose_inliers, r->reprojection_rms_px);
+    }
+  }
+  std::printf("frames %d, registered %d (%.1f%%), prior %s +- %.0f m\n", frames, registered,
+              frames ? 100.0 * registered / frames : 0.0, prior_mode.c_str(), prior_error);
+  for (const auto& [name, count] : failures) std::printf("  failed %s: %d\n", name.c_str(), count);
+  std::printf(
+      "position error (horizontal) m: median %.3f p95 %.3f max %.3f; up |err| median %.3f;"
+      " heading error deg median %.3f p95 %.3f\n",
+      Percentile(errors, 0.5), Percentile(errors, 0.95), Percentile(errors, 1.0),
+      Percentile(up_errors, 0.5), Percentile(heading_errors, 0.5),
+      Percentile(heading_errors, 0.95));
+  const char* names[7] = {"decode", "map", "features", "matching", "model", "verify", "pose"};
+  std::printf("latency ms: median %.1f p95 %.1f;", Percentile(latencies, 0.5),
+              Percentile(latencies, 0.95));
+  for (int k = 0; k < 7; ++k) std::printf(" %s %.1f", names[k], Percentile(stage[k], 0.5));
+  std::printf(" (medians)\n");
+  for (auto [name, geolocator] : {std::pair{"OML", &oml}, std::pair{"ODL", &odl}}) {
+    std::vector<double> object_errors, precision;
+    for (const ObjectEstimate& e : geolocator->EstimateAll()) {
+      auto it = objects.find(e.track_id);
+      if (it == objects.end() || e.inliers < 2) continue;
+      object_errors.push_back((e.position_enu - it->second).head<2>().norm());
+      precision.push_back(e.mean_distance_m);
+    }
+    std::printf(
+        "%s static objects %zu: error vs truth mean %.3f m p95 %.3f m; precision (mean "
+        "distance to cluster centre) %.3f m\n",
+        name, object_errors.size(), Mean(object_errors), Percentile(object_errors, 0.95),
+        Mean(precision));
+  }
+  return 0;
+}
+
+}  // namespace
+}  // namespace geoloc
+
+int main(int argc, char** argv) { return geoloc::Main(argc, argv); }
