@@ -16,9 +16,12 @@ echo "== 1/5 world: 300 m x 300 m near Zurich (seed 7)"
 echo "== 2/5 flight: survey profile (one turn), 56 keyframes 640x480"
 "$bin/geoloc-sim" flight --world "$out/world" --profile survey --frames 56 --seed 7 \
   --out "$out/flight" >/dev/null
-echo "== 3/5 map: $out/map.sqlite"
+echo "== 3/5 map: $out/map.sqlite (ortho GeoTIFF tiles + DEM imported)"
 origin=$(python3 -c "import json,sys; o=json.load(open(sys.argv[1]))['origin']; print(f\"{o['latitude_deg']},{o['longitude_deg']},{o['height_m']}\")" "$out/world/world.json")
 "$bin/geoloc-map" init "$out/map.sqlite" --origin "$origin" >/dev/null
+"$bin/geoloc-map" import-ortho "$out/map.sqlite" "$out"/world/ortho/*.tif >/dev/null
+"$bin/geoloc-map" import-dem "$out/map.sqlite" "$out/world/dem.tif" >/dev/null
+"$bin/geoloc-map" info "$out/map.sqlite" | grep -E "references|dem" || true
 
 echo "== 4/5 server on 127.0.0.1 (port chosen by the OS) + client"
 "$bin/geoloc-server" --map "$out/map.sqlite" --listen 127.0.0.1:0 --port-file "$out/port" \

@@ -162,6 +162,8 @@ std::vector<v1::FlightUpdate> Session::ProcessKeyframe(const v1::Keyframe& keyfr
                                                       "pose not logged: ", s.message()))));
   }
   updates.push_back(pose);
+  for (auto& object : object_updates_) updates.push_back(std::move(object));
+  object_updates_.clear();
   return updates;
 }
 
@@ -205,6 +207,7 @@ FusedPose Session::AddOrthoFix(const v1::Keyframe& keyframe, const FusedPose& fu
     *note = absl::StrCat("ortho fix refused by fusion: ", s.message());
     return fused;
   }
+  GeolocateObjects(keyframe, *registration);
   auto refreshed = fusion_->RefreshPose(keyframe.seq());
   if (refreshed.ok() && refreshed->state != PoseState::kNotInitialized) return *refreshed;
   // Fusion cannot place the VO track yet, but this keyframe has an absolute pose of its own.
@@ -218,6 +221,39 @@ FusedPose Session::AddOrthoFix(const v1::Keyframe& keyframe, const FusedPose& fu
   single.fix_count = std::max<uint64_t>(single.fix_count, 1);
   single.reason = absl::StrCat("this keyframe's ortho fix alone (fusion: ", single.reason, ")");
   return single;
+}
+
+void Session::GeolocateObjects(const v1::Keyframe& keyframe, const OrthoRegistration& reg) {
+  const std::vector<DetectionBox> boxes = ToDetectionBoxes(keyframe);
+  if (boxes.empty() || objects_.AddDetections(reg, camera_model_, boxes, nullptr) == 0) return;
+  for (const DetectionBox& box : boxes) {
+    const std::optional<ObjectEstimate> estimate = objects_.TakeIfChanged(box.track_id);
+    if (!estimate) continue;
+    const GeodeticPoint g = map_->frame.ToGeodetic(estimate->position_enu);
+    v1::FlightUpdate update;
+    v1::ObjectUpdate* o = update.mutable_object();
+    o->set_track_id(estimate->track_id);
+    o->set_class_name(estimate->class_name);
+    o->mutable_position()->set_latitude_deg(g.latitude_deg);
+    o->mutable_position()->set_longitude_deg(g.longitude_deg);
+    o->mutable_position()->set_height_m(g.height_m);
+    o->set_sigma_m(estimate->sigma_m);
+    o->set_observation_count(estimate->observations);
+    ObjectRecord record;
+    record.session_id = record_.id;
+    record.track_id = estimate->track_id;
+    record.class_name = estimate->class_name;
+    record.latitude_deg = g.latitude_deg;
+    record.longitude_deg = g.longitude_deg;
+    record.height_m = g.height_m;
+    record.sigma_m = estimate->sigma_m;
+    record.observation_count = estimate->observations;
+    if (absl::Status s = map_->db->UpsertObject(record); !s.ok()) {
+      object_updates_.push_back(ErrorUpdate(keyframe.seq(), absl::UnavailableError(absl::StrCat(
+                                                                 "object not logged: ", s.message()))));
+    }
+    object_updates_.push_back(std::move(update));
+  }
 }
 
 absl::Status Session::ReplayPersistedKeyframes() {

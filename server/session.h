@@ -9,6 +9,7 @@
 
 #include "absl/status/statusor.h"
 #include "common/fusion/session_fusion.h"
+#include "common/localization/object_geolocator.h"
 #include "common/localization/ortho_types.h"
 #include "geoloc/v1/localization.pb.h"
 #include "server/map_context.h"
@@ -53,6 +54,9 @@ class Session {
   // Registers the keyframe to the orthophoto around its prior and hands a fix to fusion; returns
   // the fused pose refreshed with it, or `fused` and a note saying why there is no fix.
   FusedPose AddOrthoFix(const v1::Keyframe& keyframe, const FusedPose& fused, std::string* note);
+  // Geolocates the keyframe's detections through a successful registration; queues an
+  // ObjectUpdate (and logs the object) for every track whose estimate moved beyond its sigma.
+  void GeolocateObjects(const v1::Keyframe& keyframe, const OrthoRegistration& registration);
   // Feeds the keyframes already persisted for a resumed session back into fusion.
   absl::Status ReplayPersistedKeyframes();
 
@@ -63,6 +67,8 @@ class Session {
   CameraModel camera_model_;
   bool store_images_ = false;
   std::unique_ptr<SessionFusion> fusion_;
+  ObjectGeolocator objects_;                   // per-track ground points through ortho fixes
+  std::vector<v1::FlightUpdate> object_updates_;  // produced while answering a keyframe
 };
 
 // 128 random bits as 32 hex characters (std::random_device).

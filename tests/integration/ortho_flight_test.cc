@@ -85,6 +85,27 @@ TEST(OrthoFlight, SurveyKeyframesAreRegisteredToTheImportedOrthoAndFused) {
   // The ortho fixes must carry the session (GNSS alone cannot initialise a straight line).
   EXPECT_GE(ortho_localized, kFrames / 2) << fly.output;
   EXPECT_LT(worst_m, 3.0);
+
+  // Objects: every static vehicle the client was told about lies near its true position.
+  std::map<std::string, Eigen::Vector2d> truth_objects;
+  for (const auto& row : ReadCsv(flight + "/objects_truth.csv")) {
+    if (row.at("moving") == "0" || row.at("moving") == "false") {
+      truth_objects[row.at("track_id")] = {std::stod(row.at("east_m")), std::stod(row.at("north_m"))};
+    }
+  }
+  int scored = 0;
+  double sum_m = 0;
+  for (const auto& row : ReadCsv(dir + "/results/objects.csv")) {
+    auto it = truth_objects.find(row.at("track_id"));
+    if (it == truth_objects.end()) continue;  // moving vehicle or false positive
+    const Eigen::Vector3d est = frame.ToEnu({std::stod(row.at("latitude_deg")),
+                                             std::stod(row.at("longitude_deg")),
+                                             std::stod(row.at("height_m"))});
+    sum_m += (est.head<2>() - it->second).norm();
+    ++scored;
+  }
+  ASSERT_GT(scored, 0) << "no static object was geolocated";
+  EXPECT_LT(sum_m / scored, 1.0) << scored << " objects";
 }
 
 }  // namespace
