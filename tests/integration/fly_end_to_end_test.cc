@@ -8,31 +8,13 @@
 #include <map>
 #include <sstream>
 
-#include "absl/strings/str_split.h"
 #include "db/database.h"
 #include "tests/integration/flight_fixture.h"
+#include "tests/integration/csv_rows.h"
 #include "tests/integration/server_process.h"
 
 namespace geoloc::testing {
 namespace {
-
-// Reads a CSV with a header line into rows of column-name -> value.
-std::vector<std::map<std::string, std::string>> ReadCsv(const std::string& path) {
-  std::ifstream in(path);
-  std::string line;
-  std::vector<std::map<std::string, std::string>> rows;
-  if (!std::getline(in, line)) return rows;
-  const std::vector<std::string> header = absl::StrSplit(line, ',');
-  while (std::getline(in, line)) {
-    if (line.empty()) continue;
-    // The last column (reason) may contain commas: split into header.size() fields at most.
-    std::vector<std::string> fields = absl::StrSplit(line, absl::MaxSplits(',', header.size() - 1));
-    std::map<std::string, std::string> row;
-    for (size_t i = 0; i < header.size() && i < fields.size(); ++i) row[header[i]] = fields[i];
-    rows.push_back(row);
-  }
-  return rows;
-}
 
 bool Truthy(const std::string& v) { return v == "1" || v == "true"; }
 
@@ -60,7 +42,7 @@ TEST(FlyEndToEnd, EveryKeyframeAckedPersistedAndHonestlyAnswered) {
 
   // The client's view: one row per keyframe, acked + persisted, and every status honest: no
   // localization engine runs on an empty map, so the only absolute information is GNSS.
-  const auto poses = ReadCsv(results + "/poses.csv");
+  const auto poses = ReadCsvRows(results + "/poses.csv");
   ASSERT_EQ(poses.size(), static_cast<size_t>(kFrames)) << fly.output;
   int with_position = 0;
   for (size_t i = 0; i < poses.size(); ++i) {

@@ -8,28 +8,12 @@
 #include <fstream>
 #include <map>
 
-#include "absl/strings/str_split.h"
 #include "common/geo/geodetic.h"
+#include "tests/integration/csv_rows.h"
 #include "tests/integration/server_process.h"
 
 namespace geoloc::testing {
 namespace {
-
-std::vector<std::map<std::string, std::string>> ReadCsv(const std::string& path) {
-  std::ifstream in(path);
-  std::string line;
-  std::vector<std::map<std::string, std::string>> rows;
-  if (!std::getline(in, line)) return rows;
-  const std::vector<std::string> header = absl::StrSplit(line, ',');
-  while (std::getline(in, line)) {
-    if (line.empty()) continue;
-    std::vector<std::string> fields = absl::StrSplit(line, absl::MaxSplits(',', header.size() - 1));
-    std::map<std::string, std::string> row;
-    for (size_t i = 0; i < header.size() && i < fields.size(); ++i) row[header[i]] = fields[i];
-    rows.push_back(row);
-  }
-  return rows;
-}
 
 TEST(OrthoFlight, SurveyKeyframesAreRegisteredToTheImportedOrthoAndFused) {
   const std::string dir = ::testing::TempDir() + "/ortho_flight_" + std::to_string(getpid());
@@ -62,8 +46,8 @@ TEST(OrthoFlight, SurveyKeyframesAreRegisteredToTheImportedOrthoAndFused) {
   ASSERT_EQ(fly.exit_code, 0) << fly.output << "\n" << server.log();
   EXPECT_EQ(server.Stop(), 0);
 
-  const auto truth = ReadCsv(flight + "/groundtruth.csv");
-  const auto live = ReadCsv(dir + "/results/poses_live.csv");
+  const auto truth = ReadCsvRows(flight + "/groundtruth.csv");
+  const auto live = ReadCsvRows(dir + "/results/poses_live.csv");
   ASSERT_EQ(truth.size(), static_cast<size_t>(kFrames));
   ASSERT_EQ(live.size(), static_cast<size_t>(kFrames));
   const LocalFrame frame({47.3769, 8.5417, 455});
@@ -88,14 +72,14 @@ TEST(OrthoFlight, SurveyKeyframesAreRegisteredToTheImportedOrthoAndFused) {
 
   // Objects: every static vehicle the client was told about lies near its true position.
   std::map<std::string, Eigen::Vector2d> truth_objects;
-  for (const auto& row : ReadCsv(flight + "/objects_truth.csv")) {
+  for (const auto& row : ReadCsvRows(flight + "/objects_truth.csv")) {
     if (row.at("moving") == "0" || row.at("moving") == "false") {
       truth_objects[row.at("track_id")] = {std::stod(row.at("east_m")), std::stod(row.at("north_m"))};
     }
   }
   int scored = 0;
   double sum_m = 0;
-  for (const auto& row : ReadCsv(dir + "/results/objects.csv")) {
+  for (const auto& row : ReadCsvRows(dir + "/results/objects.csv")) {
     auto it = truth_objects.find(row.at("track_id"));
     if (it == truth_objects.end()) continue;  // moving vehicle or false positive
     const Eigen::Vector3d est = frame.ToEnu({std::stod(row.at("latitude_deg")),
