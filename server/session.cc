@@ -292,12 +292,17 @@ std::vector<v1::FlightUpdate> Session::Optimize() {
   const std::vector<FusedPose> changed = fusion_->Optimize();
   if (changed.empty()) return out;
   v1::FlightUpdate update;
+  absl::Status logged = absl::OkStatus();
   for (const FusedPose& pose : changed) {
     v1::KeyframePose wire = ToWirePose(*map_, pose);
-    map_->db->UpsertPose(ToRecord(record_.id, wire)).IgnoreError();
+    if (absl::Status s = map_->db->UpsertPose(ToRecord(record_.id, wire)); !s.ok()) logged = s;
     *update.mutable_trajectory()->add_poses() = std::move(wire);
   }
   out.push_back(std::move(update));
+  if (!logged.ok()) {
+    out.push_back(ErrorUpdate(0, absl::UnavailableError(absl::StrCat(
+                                     "corrected poses not all logged: ", logged.message()))));
+  }
   return out;
 }
 
