@@ -21,10 +21,16 @@ if(GEOLOC_BUILD_TESTS)
   enable_testing()
 endif()
 
-# Layers bottom to top; each links only to layers below it.
+# Layers bottom to top; each links only to layers below it (db and engine are siblings:
+# both sit on common/, neither includes the other). tests/layering_test checks the includes.
 set(GEOLOC_SKIP_SUBDIRS "" CACHE STRING "Top-level directories to leave out (partial builds)")
-foreach(dir proto common db server client tests)
+foreach(dir proto common db engine server client tools tests)
   if(NOT dir IN_LIST GEOLOC_SKIP_SUBDIRS)
     add_subdirectory(${dir})
   endif()
 endforeach()
+
+# Installation and the geoloc_client package config (cmake/GeolocInstall.cmake).
+if(NOT "client" IN_LIST GEOLOC_SKIP_SUBDIRS AND NOT "proto" IN_LIST GEOLOC_SKIP_SUBDIRS)
+  include(GeolocInstall)
+endif()

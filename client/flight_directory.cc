@@ -2,15 +2,18 @@
 #include "client/flight_directory.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <optional>
 
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
 #include "client/camera_yaml.h"
 #include "client/pose_math.h"
 #include "client/text_table.h"
+#include "common/util/csv.h"
 #include "common/util/status_macros.h"
 
 namespace geoloc {
@@ -44,14 +47,14 @@ absl::StatusOr<std::vector<FlightFrame>> ReadVo(const std::string& path) {
   static const char* kColumns[] = {"t", "tx", "ty", "tz", "qx", "qy", "qz", "qw"};
   std::vector<FlightFrame> frames;
   for (const TextRow& row : rows) {
-    const std::string where = Where(path, row.line);
+    const std::string where = CsvWhere(path, row.line);
     double v[8];
     for (int i = 0; i < 8; ++i) {
-      GEOLOC_ASSIGN_OR_RETURN(v[i], ParseFiniteDouble(row.fields[i], kColumns[i], where));
+      GEOLOC_ASSIGN_OR_RETURN(v[i], ParseCsvDouble(row.fields[i], kColumns[i], where));
     }
     uint64_t segment = 0;
     if (row.fields.size() == 9) {
-      GEOLOC_ASSIGN_OR_RETURN(segment, ParseUint64(row.fields[8], "segment", where));
+      GEOLOC_ASSIGN_OR_RETURN(segment, ParseCsvUint64(row.fields[8], "segment", where));
       if (segment > 0xffffffffu) return Invalid(where, "segment does not fit 32 bits");
     }
     if (!frames.empty() && !(v[0] > frames.back().keyframe.timestamp_s())) {
@@ -89,42 +92,59 @@ std::optional<size_t> Match(const std::vector<double>& times, double t) {
   return best;
 }
 
-// Reads optional `name` (if present) and calls parse(row, where, frame index, |dt|) per
-// matched row; counts unmatched rows.
+// Reads optional `name` (if present): its header must name every column of `columns` (any
+// order; other columns are ignored). Calls parse(table, row, frame index, |dt|) per row, matched
+// or not, so malformed input is always reported; counts the unmatched rows.
 template <typename ParseRow>
 absl::Status ReadOptional(const fs::path& root, const std::string& name,
-                          const std::vector<std::string>& header, const std::vector<double>& times,
+                          const std::vector<std::string>& columns, const std::vector<double>& times,
                           FlightDirectory* flight, ParseRow parse) {
   const std::string path = (root / name).string();
   std::error_code ec;
   if (!fs::exists(path, ec)) return absl::OkStatus();
-  GEOLOC_ASSIGN_OR_RETURN(std::vector<TextRow> rows, ReadCsvTable(path, header));
-  for (const TextRow& row : rows) {
-    const std::string where = Where(path, row.line);
-    GEOLOC_ASSIGN_OR_RETURN(const double t, ParseFiniteDouble(row.fields[0], "t", where));
+  CsvReadOptions options;
+  options.comments = true;
+  GEOLOC_ASSIGN_OR_RETURN(const CsvTable table, CsvTable::Read(path, options));
+  for (const std::string& column : columns) {
+    if (!table.HasColumn(column)) {
+      return Invalid(
+          CsvWhere(path, table.header_line()),
+          absl::StrCat("expected header '", absl::StrJoin(columns, ","), "', got '",
+                       absl::StrJoin(table.header(), ","), "' (no column '", column, "')"));
+    }
+  }
+  for (size_t r = 0; r < table.num_rows(); ++r) {
+    GEOLOC_ASSIGN_OR_RETURN(const double t, table.Double(r, "t"));
     const std::optional<size_t> index = Match(times, t);
-    // Parse even unmatched rows so malformed input is always reported.
-    GEOLOC_RETURN_IF_ERROR(parse(row, where, index, index ? std::abs(times[*index] - t) : 0.0));
+    GEOLOC_RETURN_IF_ERROR(parse(table, r, index, index ? std::abs(times[*index] - t) : 0.0));
     if (!index) ++flight->unmatched_rows[name];
   }
   return absl::OkStatus();
 }
 
+// The named cells of a row as finite doubles (errors name file, line and column).
+template <size_t N>
+absl::StatusOr<std::array<double, N>> Doubles(const CsvTable& table, size_t row,
+                                              const char* const (&columns)[N]) {
+  std::array<double, N> v;
+  for (size_t i = 0; i < N; ++i) {
+    GEOLOC_ASSIGN_OR_RETURN(v[i], table.Double(row, columns[i]));
+  }
+  return v;
+}
+
 absl::Status ReadGnss(const fs::path& root, const std::vector<double>& times,
                       FlightDirectory* flight) {
   std::vector<double> best_dt(times.size(), 1e9);
+  static const char* const kCols[] = {"latitude_deg", "longitude_deg", "height_m",
+                                      "horizontal_sigma_m", "vertical_sigma_m"};
   return ReadOptional(
       root, "gnss.csv",
       {"t", "latitude_deg", "longitude_deg", "height_m", "horizontal_sigma_m", "vertical_sigma_m"},
       times, flight,
-      [&](const TextRow& row, const std::string& where, std::optional<size_t> index,
-          double dt) -> absl::Status {
-        static const char* kCols[] = {"latitude_deg", "longitude_deg", "height_m",
-                                      "horizontal_sigma_m", "vertical_sigma_m"};
-        double v[5];
-        for (int i = 0; i < 5; ++i) {
-          GEOLOC_ASSIGN_OR_RETURN(v[i], ParseFiniteDouble(row.fields[i + 1], kCols[i], where));
-        }
+      [&](const CsvTable& table, size_t r, std::optional<size_t> index, double dt) -> absl::Status {
+        GEOLOC_ASSIGN_OR_RETURN(const auto v, Doubles(table, r, kCols));
+        const std::string where = table.Where(r);
         if (v[0] < -90 || v[0] > 90) return Invalid(where, "latitude_deg outside [-90, 90]");
         if (v[1] < -180 || v[1] > 180) return Invalid(where, "longitude_deg outside [-180, 180]");
         if (!(v[3] > 0) || !(v[4] > 0)) return Invalid(where, "sigmas must be > 0");
@@ -143,15 +163,12 @@ absl::Status ReadGnss(const fs::path& root, const std::vector<double>& times,
 absl::Status ReadAttitude(const fs::path& root, const std::vector<double>& times,
                           FlightDirectory* flight) {
   std::vector<double> best_dt(times.size(), 1e9);
+  static const char* const kCols[] = {"roll_deg", "pitch_deg", "yaw_deg", "sigma_deg"};
   return ReadOptional(
       root, "attitude.csv", {"t", "roll_deg", "pitch_deg", "yaw_deg", "sigma_deg"}, times, flight,
-      [&](const TextRow& row, const std::string& where, std::optional<size_t> index,
-          double dt) -> absl::Status {
-        static const char* kCols[] = {"roll_deg", "pitch_deg", "yaw_deg", "sigma_deg"};
-        double v[4];
-        for (int i = 0; i < 4; ++i) {
-          GEOLOC_ASSIGN_OR_RETURN(v[i], ParseFiniteDouble(row.fields[i + 1], kCols[i], where));
-        }
+      [&](const CsvTable& table, size_t r, std::optional<size_t> index, double dt) -> absl::Status {
+        GEOLOC_ASSIGN_OR_RETURN(const auto v, Doubles(table, r, kCols));
+        const std::string where = table.Where(r);
         if (v[1] < -90 || v[1] > 90) return Invalid(where, "pitch_deg outside [-90, 90]");
         if (!(v[3] > 0)) return Invalid(where, "sigma_deg must be > 0");
         if (!index || dt >= best_dt[*index]) return absl::OkStatus();
@@ -170,24 +187,22 @@ absl::Status ReadAttitude(const fs::path& root, const std::vector<double>& times
 
 absl::Status ReadDetections(const fs::path& root, const std::vector<double>& times,
                             FlightDirectory* flight) {
+  static const char* const kCols[] = {"x_min", "y_min", "x_max", "y_max", "score"};
   return ReadOptional(
       root, "detections.csv",
       {"t", "track_id", "class_name", "x_min", "y_min", "x_max", "y_max", "score"}, times, flight,
-      [&](const TextRow& row, const std::string& where, std::optional<size_t> index,
-          double) -> absl::Status {
-        GEOLOC_ASSIGN_OR_RETURN(const uint64_t track, ParseUint64(row.fields[1], "track_id", where));
-        if (row.fields[2].empty()) return Invalid(where, "column class_name: empty value");
-        static const char* kCols[] = {"x_min", "y_min", "x_max", "y_max", "score"};
-        double v[5];
-        for (int i = 0; i < 5; ++i) {
-          GEOLOC_ASSIGN_OR_RETURN(v[i], ParseFiniteDouble(row.fields[i + 3], kCols[i], where));
-        }
+      [&](const CsvTable& table, size_t r, std::optional<size_t> index, double) -> absl::Status {
+        GEOLOC_ASSIGN_OR_RETURN(const uint64_t track, table.Uint64(r, "track_id"));
+        const std::string where = table.Where(r);
+        const std::string& class_name = table.Cell(r, "class_name");
+        if (class_name.empty()) return Invalid(where, "column class_name: empty value");
+        GEOLOC_ASSIGN_OR_RETURN(const auto v, Doubles(table, r, kCols));
         if (v[0] > v[2] || v[1] > v[3]) return Invalid(where, "box has min > max");
         if (v[4] < 0 || v[4] > 1) return Invalid(where, "score outside [0, 1]");
         if (!index) return absl::OkStatus();
         v1::Detection* d = flight->frames[*index].keyframe.add_detections();
         d->set_track_id(track);
-        d->set_class_name(row.fields[2]);
+        d->set_class_name(class_name);
         d->set_x_min_px(static_cast<float>(v[0]));
         d->set_y_min_px(static_cast<float>(v[1]));
         d->set_x_max_px(static_cast<float>(v[2]));
@@ -199,16 +214,12 @@ absl::Status ReadDetections(const fs::path& root, const std::vector<double>& tim
 
 absl::Status ReadMapPoints(const fs::path& root, const std::vector<double>& times,
                            FlightDirectory* flight) {
+  static const char* const kCols[] = {"x", "y", "z", "u", "v"};
   return ReadOptional(
       root, "map_points.csv", {"t", "point_id", "x", "y", "z", "u", "v"}, times, flight,
-      [&](const TextRow& row, const std::string& where, std::optional<size_t> index,
-          double) -> absl::Status {
-        GEOLOC_ASSIGN_OR_RETURN(const uint64_t id, ParseUint64(row.fields[1], "point_id", where));
-        static const char* kCols[] = {"x", "y", "z", "u", "v"};
-        double v[5];
-        for (int i = 0; i < 5; ++i) {
-          GEOLOC_ASSIGN_OR_RETURN(v[i], ParseFiniteDouble(row.fields[i + 2], kCols[i], where));
-        }
+      [&](const CsvTable& table, size_t r, std::optional<size_t> index, double) -> absl::Status {
+        GEOLOC_ASSIGN_OR_RETURN(const uint64_t id, table.Uint64(r, "point_id"));
+        GEOLOC_ASSIGN_OR_RETURN(const auto v, Doubles(table, r, kCols));
         if (!index) return absl::OkStatus();
         v1::MapPointObservation* m = flight->frames[*index].keyframe.add_map_points();
         m->set_point_id(id);

@@ -3,9 +3,9 @@
 //
 // Flight directory format
 // -----------------------
-//   camera.yaml      required. `key: value` lines ('#' comments): width, height (pixels),
-//                    fx, fy, cx, cy (pixels), optional `distortion: [k1, k2, p1, p2, k3]`
-//                    (0, 4, 5 or 8 values, OpenCV order), optional `model: pinhole`.
+//   camera.yaml      required. See camera_yaml.h: width, height, fx, fy, cx, cy (pixels),
+//                    optional `distortion: [k1, k2, p1, p2, k3]` (0, 4, 5 or 8 values, OpenCV
+//                    order), optional `model: pinhole`; or a ROS camera_info YAML.
 //   frames/*.jpg     required. One JPEG per keyframe (.jpg/.jpeg, any case), sorted by file
 //                    name; the i-th file (0-based) is the i-th data line of vo.csv, seq = i+1.
 //                    The number of images must equal the number of vo.csv lines.
@@ -23,6 +23,8 @@
 //                    (box in pixels, min <= max; score in [0, 1]).
 //   map_points.csv   optional. Header `t,point_id,x,y,z,u,v` (point in the VO frame, VO
 //                    units; u, v its pixel observation in the keyframe).
+// The optional files are RFC 4180 CSV (common/util/csv.h): quoted fields, '#' comment lines;
+// the header must name the columns above, in any order (other columns are ignored).
 // Rows of the optional files attach to the keyframe whose t is within 1 ms of theirs (the
 // nearest row wins for gnss/attitude); rows matching no keyframe are ignored and counted.
 #pragma once

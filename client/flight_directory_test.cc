@@ -99,6 +99,27 @@ TEST_F(FlightDirectoryTest, AttachesOptionalFilesByTime) {
   EXPECT_EQ(f->unmatched_rows.count("detections.csv"), 0u);
 }
 
+TEST_F(FlightDirectoryTest, OptionalFilesAreRfc4180WithColumnsByName) {
+  // Columns reordered, an extra column, CRLF line ends, a quoted class name holding a comma
+  // and a quote, and a '#' comment line.
+  Write("detections.csv",
+        "score,t,x_min,y_min,x_max,y_max,class_name,track_id,note\r\n"
+        "# operator note\r\n"
+        "0.75,101.0,10,20,30,40,\"truck, \"\"big\"\"\",9,\"seen twice\nby the pilot\"\r\n");
+  absl::StatusOr<FlightDirectory> f = Read();
+  ASSERT_TRUE(f.ok()) << f.status();
+  const v1::Keyframe& k2 = f->frames[2].keyframe;
+  ASSERT_EQ(k2.detections_size(), 1);
+  EXPECT_EQ(k2.detections(0).class_name(), "truck, \"big\"");
+  EXPECT_EQ(k2.detections(0).track_id(), 9u);
+  EXPECT_FLOAT_EQ(k2.detections(0).x_max_px(), 30.f);
+  EXPECT_FLOAT_EQ(k2.detections(0).score(), 0.75f);
+  Write("detections.csv",
+        "t,track_id,class_name,x_min,y_min,x_max,y_max,score\n"
+        "101.0,4,\"unterminated,1,2,3,4,0.9\n");
+  EXPECT_THAT(ErrorOf(), HasSubstr("detections.csv:2: quoted field is never closed"));
+}
+
 TEST_F(FlightDirectoryTest, CountMismatchIsAnError) {
   Write("frames/000003.jpg", "extra");
   EXPECT_THAT(ErrorOf(), HasSubstr("has 4 JPEG files but"));

@@ -16,6 +16,8 @@
 namespace geoloc {
 namespace {
 
+constexpr char kProgram[] = "geoloc-client";
+
 std::string StatusText(const absl::Status& s) {
   return s.message().empty() ? absl::StatusCodeToString(s.code())
                              : absl::StrCat(absl::StatusCodeToString(s.code()), ": ", s.message());
@@ -50,7 +52,9 @@ absl::Status FlyOptions::Validate() const {
   if (drone_id.empty() || drone_id.size() > 128) {
     return absl::InvalidArgumentError("--drone-id must be 1 to 128 bytes");
   }
-  if (!std::isfinite(rate_hz) || rate_hz < 0) return absl::InvalidArgumentError("--rate must be >= 0");
+  if (!std::isfinite(rate_hz) || rate_hz < 0) {
+    return absl::InvalidArgumentError("--rate must be >= 0");
+  }
   if (!std::isfinite(timeout_s) || timeout_s <= 0) {
     return absl::InvalidArgumentError("--timeout-s must be > 0");
   }
@@ -59,19 +63,20 @@ absl::Status FlyOptions::Validate() const {
 
 int RunFly(const FlyOptions& options, std::ostream& out, std::ostream& err) {
   if (absl::Status s = options.Validate(); !s.ok()) {
-    err << "geoloc-client fly: " << s.message() << "\n";
+    err << kProgram << ": " << s.message() << "\n";
     return 1;
   }
   const std::string out_dir =
       options.out_dir.empty() ? options.flight_dir + "/results" : options.out_dir;
   absl::StatusOr<FlightDirectory> flight = ReadFlightDirectory(options.flight_dir);
   if (!flight.ok()) {
-    err << "cannot read flight directory " << options.flight_dir << ": " << flight.status().message()
-        << "\n";
+    err << kProgram << ": cannot read flight directory " << options.flight_dir << ": "
+        << flight.status().message() << "\n";
     return 1;
   }
   for (const auto& [file, n] : flight->unmatched_rows) {
-    err << "warning: " << n << " rows of " << file << " match no keyframe time (ignored)\n";
+    err << kProgram << ": warning: " << n << " rows of " << file
+        << " match no keyframe time (ignored)\n";
   }
 
   ClientOptions client_options;
@@ -82,7 +87,8 @@ int RunFly(const FlyOptions& options, std::ostream& out, std::ostream& err) {
   absl::StatusOr<std::unique_ptr<GeolocClient>> client =
       GeolocClient::Connect(options.server, client_options);
   if (!client.ok()) {
-    err << "cannot connect to " << options.server << ": " << client.status().message() << "\n";
+    err << kProgram << ": cannot connect to " << options.server << ": "
+        << client.status().message() << "\n";
     return 1;
   }
   v1::SessionStart start;
@@ -91,8 +97,8 @@ int RunFly(const FlyOptions& options, std::ostream& out, std::ostream& err) {
   start.set_store_images(options.store_images);
   absl::StatusOr<v1::SessionAccepted> accepted = (*client)->StartSession(start);
   if (!accepted.ok()) {
-    err << "session refused by " << options.server << ": " << StatusText(accepted.status())
-        << "\n";
+    err << kProgram << ": session refused by " << options.server << ": "
+        << StatusText(accepted.status()) << "\n";
     return 1;
   }
 
@@ -127,16 +133,17 @@ int RunFly(const FlyOptions& options, std::ostream& out, std::ostream& err) {
   const absl::Status written = WriteResults(out_dir, results);
   out << Summary(options, out_dir, flight->frames.size(), results) << "\n";
   if (!written.ok()) {
-    err << "cannot write results: " << written.message() << "\n";
+    err << kProgram << ": cannot write results: " << written.message() << "\n";
     return 1;
   }
   if (!results.final_status().ok()) {
-    err << "fly failed: session ended with " << StatusText(results.final_status()) << "\n";
+    err << kProgram << ": fly failed: session ended with " << StatusText(results.final_status())
+        << "\n";
     return 1;
   }
   if (results.keyframes_sent() != flight->frames.size() || !results.AllPersisted()) {
-    err << "fly failed: " << results.keyframes_sent() << " of " << flight->frames.size()
-        << " keyframes sent, " << results.persisted_count() << " acked and persisted"
+    err << kProgram << ": fly failed: " << results.keyframes_sent() << " of "
+        << flight->frames.size() << " keyframes sent, " << results.persisted_count() << " acked and persisted"
         << (results.errors().empty() ? "" : absl::StrCat(" (", results.errors().front(), ")"))
         << "\n";
     return 1;

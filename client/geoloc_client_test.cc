@@ -223,12 +223,12 @@ TEST_F(GeolocClientTest, FlyCommandWritesResultsAndSucceeds) {
   std::ifstream in(root / "results" / "summary.json");
   std::stringstream text;
   text << in.rdbuf();
-  const std::optional<testing::Json> summary = testing::JsonParser::Parse(text.str());
+  const std::optional<nlohmann::json> summary = testing::ParseStrictJson(text.str());
   ASSERT_TRUE(summary.has_value()) << text.str();
-  EXPECT_EQ((*summary)["session_id"].string, "fake-ok");
-  EXPECT_EQ((*summary)["persisted"].number, 4);
-  EXPECT_EQ((*summary)["final_status"]["code"].string, "OK");
-  EXPECT_EQ((*summary)["latency_ms"]["count"].number, 4);
+  EXPECT_EQ(summary->at("session_id"), "fake-ok");
+  EXPECT_EQ(summary->at("persisted"), 4);
+  EXPECT_EQ(summary->at("final_status").at("code"), "OK");
+  EXPECT_EQ(summary->at("latency_ms").at("count"), 4);
   std::ifstream objects(root / "results" / "objects.csv");
   std::string header, row;
   std::getline(objects, header);

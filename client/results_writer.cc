@@ -4,12 +4,11 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
+#include <nlohmann/json.hpp>
 
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
-#include "absl/strings/str_format.h"
-#include "absl/strings/str_join.h"
+#include "common/util/csv.h"
 
 namespace geoloc {
 namespace {
@@ -27,39 +26,9 @@ std::string Num(double v, const char* format) {
   return buf;
 }
 
-// RFC 4180 quoting when a field holds a comma, quote or line break.
-std::string CsvField(const std::string& s) {
-  if (s.find_first_of(",\"\r\n") == std::string::npos) return s;
-  std::string out = "\"";
-  for (char c : s) {
-    if (c == '"') out += '"';
-    out += c;
-  }
-  return out + "\"";
-}
-
-std::string JsonString(const std::string& s) {
-  std::string out = "\"";
-  for (unsigned char c : s) {
-    switch (c) {
-      case '"': out += "\\\""; break;
-      case '\\': out += "\\\\"; break;
-      case '\n': out += "\\n"; break;
-      case '\r': out += "\\r"; break;
-      case '\t': out += "\\t"; break;
-      default:
-        if (c < 0x20) {
-          out += absl::StrFormat("\\u%04x", c);
-        } else {
-          out += static_cast<char>(c);
-        }
-    }
-  }
-  return out + "\"";
-}
-
-std::string JsonNumber(double v, const char* format) {
-  return std::isfinite(v) ? Num(v, format) : "null";
+// A JSON number, or null where JSON has none (NaN, infinities).
+nlohmann::ordered_json JsonNumber(double v) {
+  return std::isfinite(v) ? nlohmann::ordered_json(v) : nlohmann::ordered_json(nullptr);
 }
 
 std::string PoseRow(const KeyframeResult& k, const v1::KeyframePose& p) {
@@ -86,22 +55,24 @@ std::string PoseRow(const KeyframeResult& k, const v1::KeyframePose& p) {
   f.push_back(k.acked ? "1" : "0");
   f.push_back(k.persisted ? "1" : "0");
   f.push_back(k.latency_ms ? Num(*k.latency_ms, "%.3f") : "");
-  f.push_back(CsvField(p.reason()));
-  return absl::StrJoin(f, ",");
+  f.push_back(p.reason());
+  return CsvLine(f);
 }
 
-std::string Coordinates(const v1::GeodeticPosition& p) {
-  return absl::StrCat("[", JsonNumber(p.longitude_deg(), "%.9f"), ",",
-                      JsonNumber(p.latitude_deg(), "%.9f"), ",", JsonNumber(p.height_m(), "%.4f"),
-                      "]");
+// Invalid UTF-8 (say in a server's message) is replaced rather than aborting the dump.
+std::string Dump(const nlohmann::ordered_json& j, int indent) {
+  return j.dump(indent, ' ', false, nlohmann::ordered_json::error_handler_t::replace);
 }
 
-absl::Status WriteFile(const std::filesystem::path& path, const std::string& contents) {
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  out << contents;
-  out.close();
-  if (!out) return absl::InternalError(absl::StrCat("cannot write ", path.string()));
-  return absl::OkStatus();
+// GeoJSON position: longitude, latitude, height (full double precision).
+nlohmann::ordered_json Coordinates(const v1::GeodeticPosition& p) {
+  return {JsonNumber(p.longitude_deg()), JsonNumber(p.latitude_deg()), JsonNumber(p.height_m())};
+}
+
+nlohmann::ordered_json Feature(nlohmann::ordered_json geometry, nlohmann::ordered_json properties) {
+  return {{"type", "Feature"},
+          {"geometry", std::move(geometry)},
+          {"properties", std::move(properties)}};
 }
 
 }  // namespace
@@ -217,7 +188,7 @@ std::string PosesCsv(const FlightResults& results, bool live) {
   std::string out = absl::StrCat(kPosesCsvHeader, "\n");
   for (const auto& [seq, k] : results.keyframes()) {
     const std::optional<v1::KeyframePose>& pose = live ? k.live_pose : k.final_pose;
-    if (pose) absl::StrAppend(&out, PoseRow(k, *pose), "\n");
+    if (pose) out += PoseRow(k, *pose);
   }
   return out;
 }
@@ -225,71 +196,72 @@ std::string PosesCsv(const FlightResults& results, bool live) {
 std::string ObjectsCsv(const FlightResults& results) {
   std::string out = absl::StrCat(kObjectsCsvHeader, "\n");
   for (const auto& [track, o] : results.objects()) {
-    absl::StrAppend(&out, o.track_id(), ",", CsvField(o.class_name()), ",",
-                    Num(o.position().latitude_deg(), "%.9f"), ",",
-                    Num(o.position().longitude_deg(), "%.9f"), ",",
-                    Num(o.position().height_m(), "%.4f"), ",", Num(o.sigma_m(), "%.4f"), ",",
-                    o.observation_count(), "\n");
+    out += CsvLine({absl::StrCat(o.track_id()), o.class_name(),
+                    Num(o.position().latitude_deg(), "%.9f"),
+                    Num(o.position().longitude_deg(), "%.9f"), Num(o.position().height_m(), "%.4f"),
+                    Num(o.sigma_m(), "%.4f"), absl::StrCat(o.observation_count())});
   }
   return out;
 }
 
 std::string ResultsGeoJson(const FlightResults& results) {
-  std::vector<std::string> features;
-  std::vector<std::string> line;
+  std::vector<nlohmann::ordered_json> features;
+  nlohmann::ordered_json line = nlohmann::ordered_json::array();
   for (const auto& [seq, k] : results.keyframes()) {
     if (k.final_pose && HasPosition(*k.final_pose)) {
       line.push_back(Coordinates(k.final_pose->position()));
     }
   }
   if (line.size() >= 2) {
-    features.push_back(absl::StrCat(
-        "{\"type\":\"Feature\",\"geometry\":{\"type\":\"LineString\",\"coordinates\":[",
-        absl::StrJoin(line, ","), "]},\"properties\":{\"kind\":\"trajectory\"}}"));
+    features.push_back(Feature({{"type", "LineString"}, {"coordinates", std::move(line)}},
+                               {{"kind", "trajectory"}}));
   }
   for (const auto& [seq, k] : results.keyframes()) {
     if (!k.final_pose || !HasPosition(*k.final_pose)) continue;
     const std::optional<double> sigma = HorizontalSigmaM(*k.final_pose);
-    features.push_back(absl::StrCat(
-        "{\"type\":\"Feature\",\"geometry\":{\"type\":\"Point\",\"coordinates\":",
-        Coordinates(k.final_pose->position()), "},\"properties\":{\"kind\":\"keyframe\",\"seq\":",
-        seq, ",\"status\":", JsonString(PoseStatusName(k.final_pose->status())),
-        ",\"sigma_m\":", sigma ? JsonNumber(*sigma, "%.4f") : "null", "}}"));
+    features.push_back(
+        Feature({{"type", "Point"}, {"coordinates", Coordinates(k.final_pose->position())}},
+                {{"kind", "keyframe"},
+                 {"seq", seq},
+                 {"status", PoseStatusName(k.final_pose->status())},
+                 {"sigma_m", sigma ? JsonNumber(*sigma) : nullptr}}));
   }
   for (const auto& [track, o] : results.objects()) {
-    features.push_back(absl::StrCat(
-        "{\"type\":\"Feature\",\"geometry\":{\"type\":\"Point\",\"coordinates\":",
-        Coordinates(o.position()), "},\"properties\":{\"kind\":\"object\",\"track_id\":",
-        o.track_id(), ",\"class_name\":", JsonString(o.class_name()),
-        ",\"sigma_m\":", JsonNumber(o.sigma_m(), "%.4f"),
-        ",\"observation_count\":", o.observation_count(), "}}"));
+    features.push_back(Feature({{"type", "Point"}, {"coordinates", Coordinates(o.position())}},
+                               {{"kind", "object"},
+                                {"track_id", o.track_id()},
+                                {"class_name", o.class_name()},
+                                {"sigma_m", JsonNumber(o.sigma_m())},
+                                {"observation_count", o.observation_count()}}));
   }
-  return absl::StrCat("{\"type\":\"FeatureCollection\",\"features\":[\n",
-                      absl::StrJoin(features, ",\n"), "\n]}\n");
+  // One feature per line: valid JSON that still diffs and greps well.
+  std::string out = "{\"type\":\"FeatureCollection\",\"features\":[\n";
+  for (size_t i = 0; i < features.size(); ++i) {
+    absl::StrAppend(&out, i > 0 ? ",\n" : "", Dump(features[i], -1));
+  }
+  return out + "\n]}\n";
 }
 
 std::string SummaryJson(const FlightResults& results) {
-  std::vector<std::string> counts;
-  for (const auto& [name, n] : results.StatusCounts()) {
-    counts.push_back(absl::StrCat(JsonString(name), ":", n));
-  }
-  std::vector<std::string> errors;
-  for (const std::string& e : results.errors()) errors.push_back(JsonString(e));
+  nlohmann::ordered_json counts = nlohmann::ordered_json::object();
+  for (const auto& [name, n] : results.StatusCounts()) counts[name] = n;
   const LatencyStats& lat = results.latency();
   const absl::Status& final_status = results.final_status();
-  return absl::StrCat(
-      "{\n  \"session_id\": ", JsonString(results.session_id()),
-      ",\n  \"keyframes_sent\": ", results.keyframes_sent(),
-      ",\n  \"acks\": ", results.acked_count(),
-      ",\n  \"persisted\": ", results.persisted_count(),
-      ",\n  \"status_counts\": {", absl::StrJoin(counts, ", "), "}",
-      ",\n  \"errors\": [", absl::StrJoin(errors, ", "), "]",
-      ",\n  \"final_status\": {\"code\": ", JsonString(absl::StatusCodeToString(final_status.code())),
-      ", \"message\": ", JsonString(std::string(final_status.message())), "}",
-      ",\n  \"latency_ms\": {\"count\": ", lat.count(),
-      ", \"median\": ", JsonNumber(lat.Median(), "%.3f"),
-      ", \"p95\": ", JsonNumber(lat.Percentile(95), "%.3f"),
-      ", \"max\": ", JsonNumber(lat.Max(), "%.3f"), "}\n}\n");
+  const nlohmann::ordered_json summary = {{"session_id", results.session_id()},
+                                          {"keyframes_sent", results.keyframes_sent()},
+                                          {"acks", results.acked_count()},
+                                          {"persisted", results.persisted_count()},
+                                          {"status_counts", std::move(counts)},
+                                          {"errors", results.errors()},
+                                          {"final_status",
+                                           {{"code", absl::StatusCodeToString(final_status.code())},
+                                            {"message", std::string(final_status.message())}}},
+                                          {"latency_ms",
+                                           {{"count", lat.count()},
+                                            {"median", JsonNumber(lat.Median())},
+                                            {"p95", JsonNumber(lat.Percentile(95))},
+                                            {"max", JsonNumber(lat.Max())}}}};
+  return Dump(summary, 2) + "\n";
 }
 
 absl::Status WriteResults(const std::string& out_dir, const FlightResults& results) {
@@ -304,7 +276,7 @@ absl::Status WriteResults(const std::string& out_dir, const FlightResults& resul
            {"objects.csv", ObjectsCsv(results)},
            {"results.geojson", ResultsGeoJson(results)},
            {"summary.json", SummaryJson(results)}}) {
-    if (absl::Status s = WriteFile(dir / name, contents); !s.ok()) return s;
+    if (absl::Status s = WriteTextFile((dir / name).string(), contents); !s.ok()) return s;
   }
   return absl::OkStatus();
 }

@@ -8,15 +8,15 @@
 
 #include "absl/strings/str_split.h"
 #include "client/json_test_util.h"
+#include "common/util/csv.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 
 namespace geoloc {
 namespace {
 
-using ::geoloc::testing::Json;
-using ::geoloc::testing::JsonParser;
-using ::geoloc::testing::SplitCsvLine;
+using ::geoloc::testing::ParseStrictJson;
+using Json = nlohmann::json;
 
 v1::KeyframePose Pose(uint64_t seq, v1::PoseStatus status, double lat, double lon, double h) {
   v1::KeyframePose p;
@@ -86,10 +86,13 @@ FlightResults Sample() {
   return r;
 }
 
+// Records of a CSV text read back with the project's RFC 4180 reader.
 std::vector<std::vector<std::string>> Rows(const std::string& csv) {
+  absl::StatusOr<std::vector<CsvRecord>> records = ParseCsvRecords(csv, "test.csv");
+  EXPECT_TRUE(records.ok()) << records.status();
   std::vector<std::vector<std::string>> rows;
-  for (absl::string_view line : absl::StrSplit(csv, '\n', absl::SkipEmpty())) {
-    rows.push_back(SplitCsvLine(std::string(line)));
+  if (records.ok()) {
+    for (CsvRecord& r : *records) rows.push_back(std::move(r.fields));
   }
   return rows;
 }
@@ -160,48 +163,82 @@ TEST(ResultsWriterTest, ObjectsCsvKeepsLatestPerTrack) {
 
 TEST(ResultsWriterTest, GeoJsonStructure) {
   std::string error;
-  const std::optional<Json> g = JsonParser::Parse(ResultsGeoJson(Sample()), &error);
+  const std::optional<Json> g = ParseStrictJson(ResultsGeoJson(Sample()), &error);
   ASSERT_TRUE(g.has_value()) << error;
-  EXPECT_EQ((*g)["type"].string, "FeatureCollection");
-  const std::vector<Json>& features = (*g)["features"].array;
+  EXPECT_EQ(g->at("type"), "FeatureCollection");
+  const Json& features = g->at("features");
   ASSERT_EQ(features.size(), 1u + 3u + 1u);  // line, 3 keyframes, 1 object
   const Json& line = features[0];
-  EXPECT_EQ(line["type"].string, "Feature");
-  EXPECT_EQ(line["geometry"]["type"].string, "LineString");
-  const std::vector<Json>& coords = line["geometry"]["coordinates"].array;
+  EXPECT_EQ(line.at("type"), "Feature");
+  EXPECT_EQ(line.at("geometry").at("type"), "LineString");
+  const Json& coords = line.at("geometry").at("coordinates");
   ASSERT_EQ(coords.size(), 3u);
-  ASSERT_EQ(coords[0].array.size(), 3u);
-  EXPECT_DOUBLE_EQ(coords[0].array[0].number, 7.999);   // lon first
-  EXPECT_DOUBLE_EQ(coords[0].array[1].number, 46.999);  // then lat
-  EXPECT_DOUBLE_EQ(coords[0].array[2].number, 499);     // then height
-  for (int i = 1; i <= 3; ++i) {
-    EXPECT_EQ(features[i]["geometry"]["type"].string, "Point");
-    EXPECT_EQ(features[i]["properties"]["seq"].number, i);
-    EXPECT_EQ(features[i]["properties"]["sigma_m"].type, Json::kNumber);
+  ASSERT_EQ(coords[0].size(), 3u);
+  EXPECT_DOUBLE_EQ(coords[0][0].get<double>(), 7.999);   // lon first
+  EXPECT_DOUBLE_EQ(coords[0][1].get<double>(), 46.999);  // then lat
+  EXPECT_DOUBLE_EQ(coords[0][2].get<double>(), 499);     // then height
+  for (size_t i = 1; i <= 3; ++i) {
+    EXPECT_EQ(features[i].at("geometry").at("type"), "Point");
+    EXPECT_EQ(features[i].at("properties").at("seq"), i);
+    EXPECT_TRUE(features[i].at("properties").at("sigma_m").is_number());
   }
-  EXPECT_EQ(features[2]["properties"]["status"].string, "LOCALIZED");
-  EXPECT_EQ(features[4]["properties"]["kind"].string, "object");
-  EXPECT_EQ(features[4]["properties"]["track_id"].number, 9);
-  EXPECT_EQ(features[4]["properties"]["class_name"].string, "car");
+  EXPECT_EQ(features[2].at("properties").at("status"), "LOCALIZED");
+  EXPECT_EQ(features[4].at("properties").at("kind"), "object");
+  EXPECT_EQ(features[4].at("properties").at("track_id"), 9);
+  EXPECT_EQ(features[4].at("properties").at("class_name"), "car");
+}
+
+TEST(ResultsWriterTest, GeoJsonKeepsFullPrecisionAndEscapes) {
+  FlightResults r;
+  v1::FlightUpdate u;
+  // 1e-9 deg is 0.1 mm; the written coordinate must round-trip to the bit.
+  const double lat = 47.123456789123, lon = 8.000000001;
+  *u.mutable_pose() = Pose(1, v1::POSE_STATUS_LOCALIZED, lat, lon, 512.125);
+  r.Apply(u);
+  u.Clear();
+  u.mutable_object()->set_track_id(3);
+  u.mutable_object()->set_class_name("van \"blue\"\\\n\t\x01");
+  u.mutable_object()->mutable_position()->set_latitude_deg(lat + 1e-9);
+  u.mutable_object()->mutable_position()->set_longitude_deg(lon);
+  u.mutable_object()->set_sigma_m(std::nan(""));
+  r.Apply(u);
+  std::string error;
+  const std::optional<Json> g = ParseStrictJson(ResultsGeoJson(r), &error);
+  ASSERT_TRUE(g.has_value()) << error;
+  const Json& features = g->at("features");
+  ASSERT_EQ(features.size(), 2u);
+  const Json& point = features[0].at("geometry").at("coordinates");
+  EXPECT_EQ(point[0].get<double>(), lon);
+  EXPECT_EQ(point[1].get<double>(), lat);
+  EXPECT_EQ(point[2].get<double>(), 512.125);
+  const Json& object = features[1];
+  EXPECT_EQ(object.at("geometry").at("coordinates")[1].get<double>(), lat + 1e-9);
+  EXPECT_EQ(object.at("properties").at("class_name"), "van \"blue\"\\\n\t\x01");
+  EXPECT_TRUE(object.at("properties").at("sigma_m").is_null());  // NaN has no JSON form
+  // The CSV carries the same object name intact, quoted where needed.
+  const auto rows = Rows(ObjectsCsv(r));
+  ASSERT_EQ(rows.size(), 2u);
+  EXPECT_EQ(rows[1][1], "van \"blue\"\\\n\t\x01");
+  EXPECT_EQ(rows[1][5], "");  // NaN sigma: no value
 }
 
 TEST(ResultsWriterTest, SummaryJson) {
   const FlightResults r = Sample();
   std::string error;
-  const std::optional<Json> s = JsonParser::Parse(SummaryJson(r), &error);
+  const std::optional<Json> s = ParseStrictJson(SummaryJson(r), &error);
   ASSERT_TRUE(s.has_value()) << error;
-  EXPECT_EQ((*s)["session_id"].string, "s-1");
-  EXPECT_EQ((*s)["keyframes_sent"].number, 3);
-  EXPECT_EQ((*s)["acks"].number, 3);
-  EXPECT_EQ((*s)["persisted"].number, 2);
-  EXPECT_EQ((*s)["status_counts"]["PREDICTED"].number, 2);
-  EXPECT_EQ((*s)["status_counts"]["LOCALIZED"].number, 1);
-  ASSERT_EQ((*s)["errors"].array.size(), 1u);
-  EXPECT_EQ((*s)["errors"].array[0].string, "seq 3: INVALID_ARGUMENT: bad \"jpeg\"");
-  EXPECT_EQ((*s)["final_status"]["code"].string, "OK");
-  EXPECT_EQ((*s)["latency_ms"]["median"].number, 50);
-  EXPECT_EQ((*s)["latency_ms"]["p95"].number, 60);
-  EXPECT_EQ((*s)["latency_ms"]["max"].number, 60);
+  EXPECT_EQ(s->at("session_id"), "s-1");
+  EXPECT_EQ(s->at("keyframes_sent"), 3);
+  EXPECT_EQ(s->at("acks"), 3);
+  EXPECT_EQ(s->at("persisted"), 2);
+  EXPECT_EQ(s->at("status_counts").at("PREDICTED"), 2);
+  EXPECT_EQ(s->at("status_counts").at("LOCALIZED"), 1);
+  ASSERT_EQ(s->at("errors").size(), 1u);
+  EXPECT_EQ(s->at("errors")[0], "seq 3: INVALID_ARGUMENT: bad \"jpeg\"");
+  EXPECT_EQ(s->at("final_status").at("code"), "OK");
+  EXPECT_EQ(s->at("latency_ms").at("median"), 50);
+  EXPECT_EQ(s->at("latency_ms").at("p95"), 60);
+  EXPECT_EQ(s->at("latency_ms").at("max"), 60);
   EXPECT_FALSE(r.AllPersisted());
 }
 
@@ -209,15 +246,25 @@ TEST(ResultsWriterTest, EmptySessionIsStillValid) {
   FlightResults r;
   r.AddSent(1, 5.0);
   r.set_final_status(absl::UnavailableError("server went away"));
-  const std::optional<Json> g = JsonParser::Parse(ResultsGeoJson(r));
+  const std::optional<Json> g = ParseStrictJson(ResultsGeoJson(r));
   ASSERT_TRUE(g.has_value());
-  EXPECT_TRUE((*g)["features"].array.empty());
-  const std::optional<Json> s = JsonParser::Parse(SummaryJson(r));
+  EXPECT_TRUE(g->at("features").empty());
+  const std::optional<Json> s = ParseStrictJson(SummaryJson(r));
   ASSERT_TRUE(s.has_value());
-  EXPECT_EQ((*s)["status_counts"]["MISSING"].number, 1);
-  EXPECT_EQ((*s)["final_status"]["code"].string, "UNAVAILABLE");
-  EXPECT_EQ((*s)["final_status"]["message"].string, "server went away");
+  EXPECT_EQ(s->at("status_counts").at("MISSING"), 1);
+  EXPECT_EQ(s->at("final_status").at("code"), "UNAVAILABLE");
+  EXPECT_EQ(s->at("final_status").at("message"), "server went away");
+  EXPECT_EQ(s->at("latency_ms").at("count"), 0);
   EXPECT_EQ(Rows(PosesCsv(r, false)).size(), 1u);  // header only
+}
+
+TEST(ResultsWriterTest, StrictParserRejectsDuplicateKeysAndGarbage) {
+  std::string error;
+  EXPECT_FALSE(ParseStrictJson("{\"a\": 1, \"b\": {\"a\": 2}, \"a\": 3}", &error).has_value());
+  EXPECT_EQ(error, "duplicate key 'a'");
+  EXPECT_TRUE(ParseStrictJson("{\"a\": 1, \"b\": {\"a\": 2}}").has_value());
+  EXPECT_FALSE(ParseStrictJson("{\"a\": 1} x").has_value());
+  EXPECT_FALSE(ParseStrictJson("[1, 2,]").has_value());
 }
 
 TEST(ResultsWriterTest, WritesAllFiles) {

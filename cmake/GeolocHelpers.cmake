@@ -1,15 +1,65 @@
 # Helpers every CMakeLists.txt in the tree uses (COLMAP CMakeHelper style):
 #   geoloc_add_library(NAME name SRCS ... [PUBLIC_LINK_LIBS ...] [PRIVATE_LINK_LIBS ...])
-#     -> static library geoloc_<name>, alias geoloc::<name>, include root = repo root.
+#     -> static library geoloc_<name>, alias geoloc::<name>; its headers staged on their own
+#        (see geoloc_stage_headers), so using a header means linking its library.
 #   geoloc_add_executable(NAME name SRCS ... [LINK_LIBS ...])
 #   geoloc_add_test(NAME module/name SRCS ... [LINK_LIBS ...] [LABELS ...] [ENVIRONMENT ...])
 #     -> gtest binary registered with CTest under the name module/name.
 
+# Each library's headers are staged (symlinked) into build/include/<name>/<path in repo>, and
+# that folder is the library's only public include directory: a target sees a header only when it
+# links the library that owns it, so an undeclared dependency fails to build. A library owns the
+# *.h files in the folders of its sources (HDRS adds more; INTERFACE makes a header-only library).
+function(geoloc_stage_headers target name)
+  set(stage ${PROJECT_BINARY_DIR}/include/${name})
+  foreach(header ${ARGN})
+    get_filename_component(abs ${header} ABSOLUTE BASE_DIR ${CMAKE_CURRENT_SOURCE_DIR})
+    file(RELATIVE_PATH rel ${PROJECT_SOURCE_DIR} ${abs})
+    get_filename_component(rel_dir ${rel} DIRECTORY)
+    file(MAKE_DIRECTORY ${stage}/${rel_dir})
+    if(NOT EXISTS ${stage}/${rel})
+      file(CREATE_LINK ${abs} ${stage}/${rel} SYMBOLIC)
+    endif()
+  endforeach()
+  if(NOT EXISTS ${stage})
+    file(MAKE_DIRECTORY ${stage})
+  endif()
+endfunction()
+
+function(geoloc_owned_headers out)
+  set(dirs)
+  foreach(src ${ARGN})
+    get_filename_component(abs ${src} ABSOLUTE BASE_DIR ${CMAKE_CURRENT_SOURCE_DIR})
+    get_filename_component(dir ${abs} DIRECTORY)
+    if(dir MATCHES "^${PROJECT_SOURCE_DIR}")  # generated sources own no headers
+      list(APPEND dirs ${dir})
+    endif()
+  endforeach()
+  list(REMOVE_DUPLICATES dirs)
+  set(headers)
+  foreach(dir ${dirs})
+    file(GLOB found CONFIGURE_DEPENDS ${dir}/*.h)
+    list(APPEND headers ${found})
+  endforeach()
+  set(${out} ${headers} PARENT_SCOPE)
+endfunction()
+
 function(geoloc_add_library)
-  cmake_parse_arguments(ARG "" "NAME" "SRCS;PUBLIC_LINK_LIBS;PRIVATE_LINK_LIBS" ${ARGN})
+  cmake_parse_arguments(ARG "INTERFACE" "NAME" "SRCS;HDRS;PUBLIC_LINK_LIBS;PRIVATE_LINK_LIBS" ${ARGN})
+  set(stage ${PROJECT_BINARY_DIR}/include/${ARG_NAME})
+  if(ARG_INTERFACE)
+    add_library(geoloc_${ARG_NAME} INTERFACE)
+    add_library(geoloc::${ARG_NAME} ALIAS geoloc_${ARG_NAME})
+    geoloc_stage_headers(geoloc_${ARG_NAME} ${ARG_NAME} ${ARG_HDRS})
+    target_include_directories(geoloc_${ARG_NAME} INTERFACE ${stage})
+    target_link_libraries(geoloc_${ARG_NAME} INTERFACE ${ARG_PUBLIC_LINK_LIBS})
+    return()
+  endif()
   add_library(geoloc_${ARG_NAME} STATIC ${ARG_SRCS})
   add_library(geoloc::${ARG_NAME} ALIAS geoloc_${ARG_NAME})
-  target_include_directories(geoloc_${ARG_NAME} PUBLIC ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
+  geoloc_owned_headers(owned ${ARG_SRCS})
+  geoloc_stage_headers(geoloc_${ARG_NAME} ${ARG_NAME} ${owned} ${ARG_HDRS})
+  target_include_directories(geoloc_${ARG_NAME} PUBLIC ${stage})
   target_link_libraries(geoloc_${ARG_NAME} PUBLIC ${ARG_PUBLIC_LINK_LIBS} PRIVATE ${ARG_PRIVATE_LINK_LIBS})
   target_compile_options(geoloc_${ARG_NAME} PRIVATE -Wall -Wextra -Wno-unused-parameter)
 endfunction()
@@ -17,11 +67,30 @@ endfunction()
 function(geoloc_add_executable)
   cmake_parse_arguments(ARG "" "NAME" "SRCS;LINK_LIBS" ${ARGN})
   add_executable(${ARG_NAME} ${ARG_SRCS})
-  target_include_directories(${ARG_NAME} PRIVATE ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
   target_link_libraries(${ARG_NAME} PRIVATE ${ARG_LINK_LIBS})
   target_compile_options(${ARG_NAME} PRIVATE -Wall -Wextra -Wno-unused-parameter)
   set_target_properties(${ARG_NAME} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 endfunction()
+
+# Real data sets (../shared/data beside the source tree, one folder per set). Tests find them
+# through tests/testing/data_dir.h, which ctest points here with GEOLOC_CONFIGURED_DATA_DIR; the
+# environment variable GEOLOC_DATA_DIR overrides both at configure time and at run time.
+if(DEFINED ENV{GEOLOC_DATA_DIR} AND NOT "$ENV{GEOLOC_DATA_DIR}" STREQUAL "")
+  set(geoloc_default_data_dir "$ENV{GEOLOC_DATA_DIR}")
+else()
+  cmake_path(SET geoloc_default_data_dir NORMALIZE "${CMAKE_SOURCE_DIR}/../shared/data")
+endif()
+set(GEOLOC_DATA_DIR "${geoloc_default_data_dir}" CACHE PATH
+  "Folder holding the real data sets (one subfolder per set) used by tests labelled realdata")
+
+# gtest prints "[  SKIPPED ] N tests, listed below:" and the names after its summary, and a
+# "[  FAILED  ]" block after that when anything failed. The bare "\[  SKIPPED \]" would turn a
+# binary with one skipped and one failed (or crashed) test into Skipped (ctest lets the skip
+# expression win over the exit code), so the expression only matches a skip list that runs to
+# the end of the output: a failure block, a crash before the summary or any later "[" line keeps
+# the test Failed. tests/layering/skip_regex_check.cmake (ctest -L unit) checks both ways.
+set(GEOLOC_GTEST_SKIP_REGEX
+  [=[\[  SKIPPED \] [0-9]+ tests?, listed below:[^[]*(\[  SKIPPED \][^[]*)*$]=])
 
 function(geoloc_add_test)
   if(NOT GEOLOC_BUILD_TESTS)
@@ -30,7 +99,6 @@ function(geoloc_add_test)
   cmake_parse_arguments(ARG "" "NAME" "SRCS;LINK_LIBS;LABELS;ENVIRONMENT" ${ARGN})
   string(REPLACE "/" "_" target "test_${ARG_NAME}")
   add_executable(${target} ${ARG_SRCS})
-  target_include_directories(${target} PRIVATE ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
   target_link_libraries(${target} PRIVATE ${ARG_LINK_LIBS} GTest::gmock GTest::gtest_main)
   set_target_properties(${target} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
   add_test(NAME ${ARG_NAME} COMMAND ${target})
@@ -39,5 +107,8 @@ function(geoloc_add_test)
     set(labels unit)
   endif()
   set_tests_properties(${ARG_NAME} PROPERTIES LABELS "${labels}" TIMEOUT 600
-    ENVIRONMENT "GEOLOC_BIN_DIR=${PROJECT_BINARY_DIR}/bin;GEOLOC_SOURCE_DIR=${PROJECT_SOURCE_DIR};${ARG_ENVIRONMENT}")
+    SKIP_REGULAR_EXPRESSION "${GEOLOC_GTEST_SKIP_REGEX}"
+    ENVIRONMENT "GEOLOC_BIN_DIR=${PROJECT_BINARY_DIR}/bin;GEOLOC_SOURCE_DIR=${PROJECT_SOURCE_DIR};\
+GEOLOC_CONFIGURED_DATA_DIR=${GEOLOC_DATA_DIR};${ARG_ENVIRONMENT}")
 endfunction()
+

@@ -1,7 +1,7 @@
-# The engine, no gRPC. Sub-modules in dependency order.
+# Foundations, no gRPC and no engine: util, geodesy and rasters' georeference, rigid
+# transforms, images and features, the engines' read-only map interface. Dependency order.
 add_subdirectory(util)
 add_subdirectory(geo)
 add_subdirectory(geometry)
 add_subdirectory(image)
-add_subdirectory(localization)
-add_subdirectory(fusion)
+add_subdirectory(map)

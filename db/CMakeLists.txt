@@ -57,20 +57,21 @@ geoloc_add_library(NAME db
     sqlite_results_log.cc
     sqlite_reference_batch.cc
   # SQLite is public: sqlite_statement.h and migrations.h take sqlite3* handles.
-  PUBLIC_LINK_LIBS geoloc::util absl::status absl::statusor SQLite::SQLite3
+  PUBLIC_LINK_LIBS geoloc::util geoloc::map absl::status absl::statusor SQLite::SQLite3
   PRIVATE_LINK_LIBS absl::strings absl::str_format)
 
 # Importers of reference rasters (GDAL), used by geoloc-map import-*.
 geoloc_add_library(NAME importers
   SRCS importers/gdal_raster.cc importers/ortho_importer.cc importers/xyz_importer.cc
-  PUBLIC_LINK_LIBS geoloc::db geoloc::localization geoloc::image opencv_core absl::status
+  PUBLIC_LINK_LIBS geoloc::db geoloc::geo geoloc::image opencv_core absl::status
     absl::statusor
   PRIVATE_LINK_LIBS GDAL::GDAL opencv_imgproc opencv_imgcodecs absl::strings absl::str_format)
 
 geoloc_add_library(NAME map_cli
   SRCS map_cli.cc map_cli_import.cc
   PUBLIC_LINK_LIBS geoloc::db absl::status absl::statusor
-  PRIVATE_LINK_LIBS geoloc::importers geoloc::geo absl::strings absl::str_format)
+  PRIVATE_LINK_LIBS geoloc::importers geoloc::geo absl::strings absl::str_format
+    nlohmann_json::nlohmann_json)
 geoloc_add_executable(NAME geoloc-map SRCS map_main.cc LINK_LIBS geoloc::map_cli)
 
 geoloc_add_test(NAME db/sqlite_statement SRCS sqlite_statement_test.cc LINK_LIBS geoloc::db)
@@ -81,8 +82,9 @@ geoloc_add_test(NAME db/sqlite_reference_batch SRCS sqlite_reference_batch_test.
   LINK_LIBS geoloc::db)
 geoloc_add_test(NAME db/sqlite_results_log SRCS sqlite_results_log_test.cc LINK_LIBS geoloc::db)
 geoloc_add_test(NAME db/ortho_importer SRCS importers/ortho_importer_test.cc
-  LINK_LIBS geoloc::importers GDAL::GDAL opencv_imgproc opencv_imgcodecs)
-geoloc_add_test(NAME db/map_cli SRCS map_cli_test.cc LINK_LIBS geoloc::map_cli)
+  LINK_LIBS geoloc::importers geoloc::testing GDAL::GDAL opencv_imgproc opencv_imgcodecs)
+geoloc_add_test(NAME db/map_cli SRCS map_cli_test.cc
+  LINK_LIBS geoloc::map_cli nlohmann_json::nlohmann_json)
 geoloc_add_test(NAME db/map_cli_import SRCS map_cli_import_test.cc
   LINK_LIBS geoloc::map_cli geoloc::db GDAL::GDAL opencv_imgcodecs)
 if(TARGET test_db_map_cli)

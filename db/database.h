@@ -12,122 +12,16 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "common/map/reference_store.h"
 
 namespace geoloc {
 
 // Schema version this build writes and reads (PRAGMA user_version).
 inline constexpr int kSchemaVersion = 2;
 
-// Kinds of reference data; values match geoloc.v1.ReferenceKind.
-enum class ReferenceKind : int {
-  kUnspecified = 0,
-  kOrthoTile = 1,
-  kStreetView = 2,
-  kLandmark = 3,
-  kMarker = 4,
-};
-
-// Axis-aligned box in the map's local ENU frame, metres.
-struct EnuBox {
-  double min_east_m = 0, min_north_m = 0, max_east_m = 0, max_north_m = 0;
-};
-
-// Map-wide metadata (table map_meta). The ENU origin anchors every footprint.
-struct MapMeta {
-  std::string map_id;             // random id chosen at init
-  double origin_latitude_deg = 0;
-  double origin_longitude_deg = 0;
-  double origin_height_m = 0;     // WGS84 ellipsoidal
-  std::string crs;                // default CRS of stored rasters, e.g. "EPSG:32632"
-  int schema_version = 0;
-  std::string created_utc;        // ISO 8601
-};
-
 struct ReferenceCounts {
   uint64_t ortho_tiles = 0, street_views = 0, landmarks = 0, markers = 0;
   uint64_t dem_tiles = 0;         // terrain tiles (not a reference kind; no footprint index)
-};
-
-// One row of the footprint index, joined with its reference's name.
-struct ReferenceFootprint {
-  int64_t id = 0;                 // id in the kind's own table
-  ReferenceKind kind = ReferenceKind::kUnspecified;
-  std::string name;
-  EnuBox footprint;
-};
-
-// Georectified raster tile. geotransform is GDAL's 6 coefficients in `crs` units.
-struct OrthoTileRecord {
-  int64_t id = 0;                 // set by the store on insert
-  std::string name;               // source file + tile index; unique
-  std::string crs;                // e.g. "EPSG:32632" or WKT
-  double geotransform[6] = {0, 1, 0, 0, 0, -1};
-  int width_px = 0, height_px = 0;
-  std::string image_png;          // encoded tile image (PNG or JPEG bytes)
-  EnuBox footprint;
-};
-
-// Geotagged street-level image (camera pose WGS84, ellipsoidal height).
-struct StreetViewRecord {
-  int64_t id = 0;
-  std::string name;
-  double latitude_deg = 0, longitude_deg = 0, height_m = 0;
-  double enu_from_cam_q[4] = {1, 0, 0, 0};  // w, x, y, z
-  double fx_px = 0, fy_px = 0, cx_px = 0, cy_px = 0;
-  int width_px = 0, height_px = 0;
-  std::string image_jpeg;
-  EnuBox footprint;
-};
-
-// A ground control point of a landmark: pixel in the template -> WGS84 ellipsoidal.
-struct GroundControlPoint {
-  double u_px = 0, v_px = 0;
-  double latitude_deg = 0, longitude_deg = 0, height_m = 0;
-};
-
-struct LandmarkRecord {
-  int64_t id = 0;
-  std::string name;
-  std::string image_png;
-  std::vector<GroundControlPoint> gcps;
-  EnuBox footprint;
-};
-
-// Surveyed fiducial marker; pose of the marker frame (x right, y up in the marker plane,
-// z out of it) in ENU at the marker centre.
-struct MarkerRecord {
-  int64_t id = 0;
-  std::string dictionary;         // e.g. "DICT_4X4_50"
-  int marker_id = 0;
-  double size_m = 0;              // black-border side length
-  double latitude_deg = 0, longitude_deg = 0, height_m = 0;
-  double enu_from_marker_q[4] = {1, 0, 0, 0};
-  EnuBox footprint;
-};
-
-// Precomputed features of one reference image.
-struct FeatureRecord {
-  ReferenceKind kind = ReferenceKind::kUnspecified;
-  int64_t reference_id = 0;
-  std::string detector;           // e.g. "SIFT"
-  std::string params;             // detector parameters, free text / JSON
-  int count = 0;
-  std::string keypoints;          // blob: count * (x, y, size, angle) float32
-  std::string descriptors;        // blob: count * descriptor bytes
-  int descriptor_bytes = 0;       // bytes per descriptor
-};
-
-// Terrain heights of one DEM tile (schema version 2). Not a reference kind: DEM tiles have
-// their own table and bounds, outside the footprint R*Tree.
-struct DemTileRecord {
-  int64_t id = 0;                 // set by the store on insert
-  std::string name;               // source file + tile index; unique
-  std::string crs;                // e.g. "EPSG:32632" or WKT
-  double geotransform[6] = {0, 1, 0, 0, 0, -1};  // GDAL's, pixel-corner convention, crs units
-  int width_px = 0, height_px = 0;
-  std::string heights;            // width * height float32 little endian, row-major; WGS84
-                                  // ellipsoidal metres, NaN = no data
-  EnuBox footprint;               // bounding box in the map's ENU frame
 };
 
 // Reference writes applied atomically (geoloc-map import): every call joins one transaction;
@@ -202,21 +96,16 @@ struct ObjectRecord {
 };
 
 // The store. Implementations are thread-safe: every method may be called from any thread.
-class Database {
+// The store: the ReferenceStore lookups (common/map) plus writes and the results log.
+class Database : public ReferenceStore {
  public:
-  virtual ~Database() = default;
+  ~Database() override = default;
 
-  // Map metadata; FAILED_PRECONDITION when the file was never initialised.
-  virtual absl::StatusOr<MapMeta> GetMapMeta() = 0;
   // Writes map metadata (geoloc-map init). Fails if already initialised.
   virtual absl::Status InitMap(const MapMeta& meta) = 0;
   virtual absl::StatusOr<ReferenceCounts> CountReferences() = 0;
   // Union of footprints per kind that has any reference (empty when the map is empty).
   virtual absl::StatusOr<std::vector<ReferenceFootprint>> CoveragePerKind() = 0;
-  // References whose footprint intersects `box` (R*Tree), kind kUnspecified = all kinds;
-  // at most `limit` rows, ordered by (kind, id).
-  virtual absl::StatusOr<std::vector<ReferenceFootprint>> QueryFootprints(
-      const EnuBox& box, ReferenceKind kind, size_t limit) = 0;
 
   // Reference inserts: each writes the row, its footprint and returns the new id.
   virtual absl::StatusOr<int64_t> InsertOrthoTile(const OrthoTileRecord& tile) = 0;
@@ -224,19 +113,9 @@ class Database {
   virtual absl::StatusOr<int64_t> InsertLandmark(const LandmarkRecord& landmark) = 0;
   virtual absl::StatusOr<int64_t> InsertMarker(const MarkerRecord& marker) = 0;
   virtual absl::Status InsertFeatures(const FeatureRecord& features) = 0;
-  virtual absl::StatusOr<OrthoTileRecord> GetOrthoTile(int64_t id) = 0;
-  virtual absl::StatusOr<StreetViewRecord> GetStreetView(int64_t id) = 0;
-  virtual absl::StatusOr<LandmarkRecord> GetLandmark(int64_t id) = 0;
-  virtual absl::StatusOr<MarkerRecord> GetMarker(int64_t id) = 0;
-  // NOT_FOUND when no features with that detector are stored for the reference.
-  virtual absl::StatusOr<FeatureRecord> GetFeatures(ReferenceKind kind, int64_t reference_id,
-                                                    const std::string& detector) = 0;
   // Opens a ReferenceBatch (one write transaction); UNAVAILABLE when the file is locked by
   // another writer beyond the busy timeout.
   virtual absl::StatusOr<std::unique_ptr<ReferenceBatch>> BeginReferenceBatch() = 0;
-  // DEM tiles whose ENU bounds intersect `box` (closed), ordered by id, at most `limit`.
-  virtual absl::StatusOr<std::vector<DemTileRecord>> QueryDemTiles(const EnuBox& box,
-                                                                   size_t limit) = 0;
 
   // Results log.
   virtual absl::StatusOr<SessionRecord> CreateSession(const SessionRecord& session) = 0;

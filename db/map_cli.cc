@@ -2,13 +2,22 @@
 // and sessions open the file read-only and print what it holds.
 #include "db/map_cli.h"
 
+#include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <ctime>
+#include <limits>
 #include <memory>
+#include <optional>
+#include <sstream>
+#include <variant>
+
+#include <nlohmann/json.hpp>
 
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/match.h"
 #include "absl/strings/str_split.h"
 #include "common/util/status_macros.h"
 #include "db/sqlite_database.h"
@@ -16,24 +25,7 @@
 namespace geoloc {
 namespace {
 
-std::string JsonString(std::string_view text) {
-  std::string out = "\"";
-  for (char c : text) {
-    switch (c) {
-      case '"': out += "\\\""; break;
-      case '\\': out += "\\\\"; break;
-      case '\n': out += "\\n"; break;
-      case '\t': out += "\\t"; break;
-      default:
-        if (static_cast<unsigned char>(c) < 0x20) {
-          absl::StrAppendFormat(&out, "\\u%04x", static_cast<unsigned char>(c));
-        } else {
-          out += c;
-        }
-    }
-  }
-  return out + "\"";
-}
+constexpr char kProgram[] = "geoloc-map";
 
 std::string FormatUnixUtc(double unix_s) {
   std::time_t t = static_cast<std::time_t>(unix_s);
@@ -98,34 +90,89 @@ absl::Status RunInit(const MapCliArgs& args, std::ostream& out) {
   return absl::OkStatus();
 }
 
+// DEM tiles are outside the footprint index, so their coverage (and height range) comes from
+// the tiles themselves.
+struct DemSummary {
+  uint64_t tiles = 0;
+  EnuBox coverage;
+  double min_height_m = std::numeric_limits<double>::infinity();
+  double max_height_m = -std::numeric_limits<double>::infinity();
+};
+
+absl::StatusOr<DemSummary> SummarizeDem(SqliteDatabase& db, uint64_t dem_tiles) {
+  DemSummary summary;
+  if (dem_tiles == 0) return summary;
+  constexpr double kEverywhere = 1e9;  // metres; any ENU box of a real map lies inside
+  GEOLOC_ASSIGN_OR_RETURN(
+      std::vector<DemTileRecord> tiles,
+      db.QueryDemTiles({-kEverywhere, -kEverywhere, kEverywhere, kEverywhere}, dem_tiles));
+  for (const DemTileRecord& t : tiles) {
+    const EnuBox& f = t.footprint;
+    if (summary.tiles++ == 0) {
+      summary.coverage = f;
+    } else {
+      summary.coverage = {std::min(summary.coverage.min_east_m, f.min_east_m),
+                          std::min(summary.coverage.min_north_m, f.min_north_m),
+                          std::max(summary.coverage.max_east_m, f.max_east_m),
+                          std::max(summary.coverage.max_north_m, f.max_north_m)};
+    }
+    const size_t n = t.heights.size() / sizeof(float);
+    for (size_t i = 0; i < n; ++i) {
+      float h;
+      std::memcpy(&h, t.heights.data() + i * sizeof(float), sizeof(float));
+      if (!std::isfinite(h)) continue;  // no data
+      summary.min_height_m = std::min<double>(summary.min_height_m, h);
+      summary.max_height_m = std::max<double>(summary.max_height_m, h);
+    }
+  }
+  return summary;
+}
+
+nlohmann::ordered_json BoxJson(const EnuBox& box) {
+  return {{"min_east_m", box.min_east_m},
+          {"min_north_m", box.min_north_m},
+          {"max_east_m", box.max_east_m},
+          {"max_north_m", box.max_north_m}};
+}
+
 absl::Status RunInfo(const MapCliArgs& args, std::ostream& out) {
   GEOLOC_ASSIGN_OR_RETURN(std::unique_ptr<SqliteDatabase> db, OpenForReading(args.map_path));
   GEOLOC_ASSIGN_OR_RETURN(MapMeta meta, db->GetMapMeta());
   GEOLOC_ASSIGN_OR_RETURN(ReferenceCounts counts, db->CountReferences());
   GEOLOC_ASSIGN_OR_RETURN(std::vector<ReferenceFootprint> coverage, db->CoveragePerKind());
   GEOLOC_ASSIGN_OR_RETURN(ResultsCounts results, db->CountResults());
+  GEOLOC_ASSIGN_OR_RETURN(DemSummary dem, SummarizeDem(*db, counts.dem_tiles));
+  const bool dem_heights = dem.min_height_m <= dem.max_height_m;
   if (args.json) {
-    std::string coverage_json;
+    nlohmann::ordered_json j;
+    j["path"] = args.map_path;
+    j["schema_version"] = meta.schema_version;
+    j["map_id"] = meta.map_id;
+    j["created_utc"] = meta.created_utc;
+    j["origin"] = {{"latitude_deg", meta.origin_latitude_deg},
+                   {"longitude_deg", meta.origin_longitude_deg},
+                   {"height_m", meta.origin_height_m}};
+    j["crs"] = meta.crs;
+    j["counts"] = {{"ortho_tiles", counts.ortho_tiles},
+                   {"street_views", counts.street_views},
+                   {"landmarks", counts.landmarks},
+                   {"markers", counts.markers},
+                   {"dem_tiles", counts.dem_tiles}};
+    j["coverage"] = nlohmann::ordered_json::array();
     for (const ReferenceFootprint& c : coverage) {
-      absl::StrAppendFormat(&coverage_json,
-                            "%s{\"kind\": %s, \"min_east_m\": %.3f, \"min_north_m\": %.3f, "
-                            "\"max_east_m\": %.3f, \"max_north_m\": %.3f}",
-                            coverage_json.empty() ? "" : ", ", JsonString(c.name),
-                            c.footprint.min_east_m, c.footprint.min_north_m,
-                            c.footprint.max_east_m, c.footprint.max_north_m);
+      nlohmann::ordered_json entry = {{"kind", c.name}};
+      entry.update(BoxJson(c.footprint));
+      j["coverage"].push_back(entry);
     }
-    out << absl::StrFormat(
-        "{\"path\": %s, \"schema_version\": %d, \"map_id\": %s, \"created_utc\": %s, "
-        "\"origin\": {\"latitude_deg\": %.9f, \"longitude_deg\": %.9f, \"height_m\": %.3f}, "
-        "\"crs\": %s, \"counts\": {\"ortho_tiles\": %d, \"street_views\": %d, "
-        "\"landmarks\": %d, \"markers\": %d, \"dem_tiles\": %d}, \"coverage\": [%s], \"sessions\": %d, "
-        "\"keyframes\": %d, \"poses\": %d, \"objects\": %d}\n",
-        JsonString(args.map_path), meta.schema_version, JsonString(meta.map_id),
-        JsonString(meta.created_utc), meta.origin_latitude_deg, meta.origin_longitude_deg,
-        meta.origin_height_m, JsonString(meta.crs), counts.ortho_tiles, counts.street_views,
-        counts.landmarks, counts.markers, counts.dem_tiles, coverage_json, results.sessions,
-        results.keyframes,
-        results.poses, results.objects);
+    j["dem"] = {{"tiles", dem.tiles},
+                {"coverage", dem.tiles > 0 ? BoxJson(dem.coverage) : nullptr},
+                {"min_height_m", dem_heights ? nlohmann::ordered_json(dem.min_height_m) : nullptr},
+                {"max_height_m", dem_heights ? nlohmann::ordered_json(dem.max_height_m) : nullptr}};
+    j["sessions"] = results.sessions;
+    j["keyframes"] = results.keyframes;
+    j["poses"] = results.poses;
+    j["objects"] = results.objects;
+    out << j.dump(2) << "\n";
     return absl::OkStatus();
   }
   out << absl::StrFormat(
@@ -136,7 +183,17 @@ absl::Status RunInfo(const MapCliArgs& args, std::ostream& out) {
       args.map_path, meta.schema_version, meta.map_id, meta.created_utc,
       meta.origin_latitude_deg, meta.origin_longitude_deg, meta.origin_height_m, meta.crs,
       counts.ortho_tiles, counts.street_views, counts.landmarks, counts.markers);
-  if (counts.dem_tiles > 0) out << absl::StrFormat("terrain:        dem_tiles %d\n", counts.dem_tiles);
+  out << absl::StrFormat("terrain (DEM):  dem_tiles %d", dem.tiles);
+  if (dem.tiles > 0) {
+    out << absl::StrFormat(", ENU [%.1f, %.1f] x [%.1f, %.1f]", dem.coverage.min_east_m,
+                           dem.coverage.max_east_m, dem.coverage.min_north_m,
+                           dem.coverage.max_north_m);
+  }
+  if (dem_heights) {
+    out << absl::StrFormat(", heights %.2f to %.2f m (WGS84 ellipsoidal)", dem.min_height_m,
+                           dem.max_height_m);
+  }
+  out << "\n";
   out << "coverage (ENU m, east x north):" << (coverage.empty() ? " none\n" : "\n");
   for (const ReferenceFootprint& c : coverage) {
     out << absl::StrFormat("  %-13s [%.1f, %.1f] x [%.1f, %.1f]\n", c.name,
@@ -172,34 +229,7 @@ absl::Status RunSessions(const MapCliArgs& args, std::ostream& out) {
 
 }  // namespace
 
-std::string MapCliUsage() {
-  return "usage: geoloc-map COMMAND MAP.sqlite [options]\n"
-         "commands:\n"
-         "  init MAP.sqlite --origin LAT,LON,HEIGHT [--crs EPSG:XXXXX]\n"
-         "      create a map file with its ENU origin (WGS84 degrees, ellipsoidal metres);\n"
-         "      --crs defaults to the origin's UTM zone\n"
-         "  info MAP.sqlite [--json]\n"
-         "      print schema version, map id, origin, crs, reference counts, coverage, results\n"
-         "  sessions MAP.sqlite\n"
-         "      list sessions with their keyframe, pose and object counts\n"
-         "  import-ortho MAP.sqlite FILE.tif... [--tile-px 512] [--overlap-px 64]\n"
-         "      [--detectors SIFT[,AKAZE,ORB|none]] [--max-features 4000] [--name NAME]\n"
-         "      [--crs EPSG:XXXXX] [--jpeg]\n"
-         "      georeferenced rasters in any CRS -> overlapping tiles with footprints and\n"
-         "      features; one transaction per file; re-importing a name replaces its tiles\n"
-         "  import-worldfile MAP.sqlite IMAGE.png|jpg... --crs EPSG:XXXXX [tiling options]\n"
-         "      images with a world file (.pgw/.jgw/.wld) beside them\n"
-         "  import-xyz MAP.sqlite DIR [--zoom Z] [tiling options]\n"
-         "      a web-mercator tile directory DIR/z/x/y.png (highest zoom by default)\n"
-         "  import-dem MAP.sqlite DEM.tif... [--tile-px 256] [--geoid-offset-m N] [--name NAME]\n"
-         "      [--crs EPSG:XXXXX]\n"
-         "      elevation rasters (metres; WGS84 ellipsoidal after adding --geoid-offset-m)\n"
-         "  --help\n"
-         "      print this text\n"
-         "exit status: 0 success, 1 failure, 2 usage error\n";
-}
-
-absl::StatusOr<std::vector<double>> ParseOrigin(std::string_view text) {
+absl::StatusOr<std::vector<double>> ParseOrigin(absl::string_view text) {
   const std::string whole(text);
   std::vector<std::string> parts = absl::StrSplit(whole, ',');
   if (parts.size() != 3) {
@@ -218,123 +248,131 @@ absl::StatusOr<std::vector<double>> ParseOrigin(std::string_view text) {
   return values;
 }
 
-absl::StatusOr<MapCliArgs> ParseMapCliArgs(const std::vector<std::string>& args) {
-  MapCliArgs parsed;
-  if (args.empty()) return absl::InvalidArgumentError("no command given");
-  const std::string& command = args[0];
-  if (command == "--help" || command == "-h" || command == "help") return parsed;
-  if (command == "init") {
-    parsed.command = MapCliArgs::Command::kInit;
-  } else if (command == "info") {
-    parsed.command = MapCliArgs::Command::kInfo;
-  } else if (command == "sessions") {
-    parsed.command = MapCliArgs::Command::kSessions;
-  } else if (command == "import-ortho") {
-    parsed.command = MapCliArgs::Command::kImportOrtho;
-  } else if (command == "import-worldfile") {
-    parsed.command = MapCliArgs::Command::kImportWorldFile;
-  } else if (command == "import-xyz") {
-    parsed.command = MapCliArgs::Command::kImportXyz;
-  } else if (command == "import-dem") {
-    parsed.command = MapCliArgs::Command::kImportDem;
-  } else {
-    return absl::InvalidArgumentError(absl::StrCat("unknown command '", command, "'"));
-  }
-  const bool is_init = parsed.command == MapCliArgs::Command::kInit;
-  const bool is_import = parsed.command == MapCliArgs::Command::kImportOrtho ||
-                         parsed.command == MapCliArgs::Command::kImportWorldFile ||
-                         parsed.command == MapCliArgs::Command::kImportXyz ||
-                         parsed.command == MapCliArgs::Command::kImportDem;
-  const bool is_dem = parsed.command == MapCliArgs::Command::kImportDem;
-  auto take_int = [](const std::string& name, const std::string& text,
-                     int* value) -> absl::Status {
-    if (!absl::SimpleAtoi(text, value)) {
-      return absl::InvalidArgumentError(absl::StrCat(name, " wants an integer, got '", text, "'"));
-    }
-    return absl::OkStatus();
+namespace {
+
+// The command line, bound to `parsed`. Post-parse checks (the origin's syntax, --name with one
+// input) are in ParseOrExit.
+struct MapCliApp {
+  explicit MapCliApp(MapCliArgs* parsed);
+  CLI::App app{"Create, inspect and fill geoloc map files (SQLite).", kProgram};
+  std::vector<std::pair<CLI::App*, MapCliArgs::Command>> commands;
+  std::string origin;
+};
+
+MapCliApp::MapCliApp(MapCliArgs* p) {
+  app.require_subcommand(1);
+  auto add = [&](const char* name, const char* what, MapCliArgs::Command command) {
+    CLI::App* sub = app.add_subcommand(name, what);
+    commands.emplace_back(sub, command);
+    sub->add_option("MAP", p->map_path, "Map file (MAP.sqlite)")->required();
+    return sub;
   };
-  for (size_t i = 1; i < args.size(); ++i) {
-    std::string arg = args[i];
-    std::string value;
-    bool has_inline_value = false;
-    if (arg.rfind("--", 0) == 0 && arg.find('=') != std::string::npos) {
-      value = arg.substr(arg.find('=') + 1);
-      arg = arg.substr(0, arg.find('='));
-      has_inline_value = true;
-    }
-    auto take_value = [&]() -> absl::StatusOr<std::string> {
-      if (has_inline_value) return value;
-      if (i + 1 >= args.size()) return absl::InvalidArgumentError(arg + " needs a value");
-      return args[++i];
-    };
-    if (arg == "--help" || arg == "-h") {
-      parsed.command = MapCliArgs::Command::kHelp;
-      return parsed;
-    } else if (is_init && arg == "--origin") {
-      GEOLOC_ASSIGN_OR_RETURN(std::string text, take_value());
-      GEOLOC_ASSIGN_OR_RETURN(std::vector<double> origin, ParseOrigin(text));
-      parsed.has_origin = true;
-      parsed.origin_latitude_deg = origin[0];
-      parsed.origin_longitude_deg = origin[1];
-      parsed.origin_height_m = origin[2];
-    } else if (is_import && arg == "--tile-px") {
-      GEOLOC_ASSIGN_OR_RETURN(std::string text, take_value());
-      GEOLOC_RETURN_IF_ERROR(take_int(arg, text, &parsed.tile_px));
-    } else if (is_import && !is_dem && arg == "--overlap-px") {
-      GEOLOC_ASSIGN_OR_RETURN(std::string text, take_value());
-      GEOLOC_RETURN_IF_ERROR(take_int(arg, text, &parsed.overlap_px));
-    } else if (is_import && !is_dem && arg == "--max-features") {
-      GEOLOC_ASSIGN_OR_RETURN(std::string text, take_value());
-      GEOLOC_RETURN_IF_ERROR(take_int(arg, text, &parsed.max_features));
-    } else if (is_import && !is_dem && arg == "--detectors") {
-      GEOLOC_ASSIGN_OR_RETURN(parsed.detectors, take_value());
-    } else if (is_import && arg == "--name") {
-      GEOLOC_ASSIGN_OR_RETURN(parsed.source_name, take_value());
-      if (parsed.source_name.empty()) return absl::InvalidArgumentError("--name is empty");
-    } else if (is_import && !is_dem && arg == "--jpeg" && !has_inline_value) {
-      parsed.jpeg = true;
-    } else if (parsed.command == MapCliArgs::Command::kImportXyz && arg == "--zoom") {
-      GEOLOC_ASSIGN_OR_RETURN(std::string text, take_value());
-      GEOLOC_RETURN_IF_ERROR(take_int(arg, text, &parsed.zoom));
-    } else if (is_dem && arg == "--geoid-offset-m") {
-      GEOLOC_ASSIGN_OR_RETURN(std::string text, take_value());
-      if (!absl::SimpleAtod(text, &parsed.geoid_offset_m)) {
-        return absl::InvalidArgumentError(absl::StrCat("--geoid-offset-m wants a number"));
-      }
-    } else if ((is_init || is_import) && arg == "--crs") {
-      GEOLOC_ASSIGN_OR_RETURN(parsed.crs, take_value());
-      if (parsed.crs.empty()) return absl::InvalidArgumentError("--crs must not be empty");
-    } else if (parsed.command == MapCliArgs::Command::kInfo && arg == "--json" &&
-               !has_inline_value) {
-      parsed.json = true;
-    } else if (arg.size() > 1 && arg[0] == '-') {
-      return absl::InvalidArgumentError(
-          absl::StrCat("unknown option '", args[i], "' for ", command));
-    } else if (parsed.map_path.empty()) {
-      parsed.map_path = arg;
-    } else if (is_import) {
-      parsed.inputs.push_back(arg);
-    } else {
-      return absl::InvalidArgumentError(absl::StrCat("unexpected argument '", arg, "'"));
-    }
+  CLI::App* init = add("init",
+                       "Create a map file with its ENU origin (WGS84 degrees, ellipsoidal metres)",
+                       MapCliArgs::Command::kInit);
+  init->add_option("--origin", origin, "ENU origin LAT,LON,HEIGHT (WGS84, ellipsoidal height)")
+      ->required();
+  init->add_option("--crs", p->crs, "Projected CRS of the map (default: the origin's UTM zone)");
+
+  CLI::App* info = add("info",
+                       "Print schema version, map id, origin, crs, reference counts, coverage, "
+                       "DEM tiles and results",
+                       MapCliArgs::Command::kInfo);
+  info->add_flag("--json", p->json, "Machine-readable output (one JSON object)");
+  add("sessions", "List sessions with their keyframe, pose and object counts",
+      MapCliArgs::Command::kSessions);
+
+  auto tiling = [&](CLI::App* sub, const char* inputs_name, const char* inputs_what) {
+    sub->add_option(inputs_name, p->inputs, inputs_what)->required();
+    sub->add_option("--tile-px", p->tile_px, "Tile size, pixels (default 512)")
+        ->check(CLI::PositiveNumber);
+    sub->add_option("--overlap-px", p->overlap_px, "Tile overlap, pixels (default 64)")
+        ->check(CLI::NonNegativeNumber);
+    sub->add_option("--detectors", p->detectors,
+                    "Features stored per tile: SIFT[,AKAZE,ORB] or none (default SIFT)");
+    sub->add_option("--max-features", p->max_features, "Features per tile (default 4000)")
+        ->check(CLI::NonNegativeNumber);
+    sub->add_option("--name", p->source_name, "Tile name prefix (one input only)")
+        ->check([](const std::string& v) { return v.empty() ? "--name is empty" : ""; });
+    sub->add_flag("--jpeg", p->jpeg, "Store tiles as JPEG instead of PNG");
+  };
+  auto crs_check = [](const std::string& v) { return v.empty() ? "--crs must not be empty" : ""; };
+  CLI::App* ortho = add("import-ortho",
+                        "Georeferenced rasters in any CRS -> overlapping tiles with footprints and "
+                        "features; one transaction per file; re-importing a name replaces its "
+                        "tiles",
+                        MapCliArgs::Command::kImportOrtho);
+  tiling(ortho, "FILES", "GeoTIFF (or any GDAL raster) files");
+  ortho->add_option("--crs", p->crs, "CRS override of the inputs")->check(crs_check);
+
+  CLI::App* worldfile = add("import-worldfile",
+                            "Images with a world file (.pgw/.jgw/.wld) beside them",
+                            MapCliArgs::Command::kImportWorldFile);
+  tiling(worldfile, "IMAGES", "PNG or JPEG images");
+  worldfile->add_option("--crs", p->crs, "CRS of the world files (they hold none)")
+      ->required()
+      ->check(crs_check);
+
+  CLI::App* xyz = add("import-xyz", "A web-mercator tile directory DIR/z/x/y.png",
+                      MapCliArgs::Command::kImportXyz);
+  tiling(xyz, "DIR", "Tile directory");
+  xyz->get_option("DIR")->expected(1);
+  xyz->add_option("--zoom", p->zoom, "Zoom level to import (default: the highest present)")
+      ->check(CLI::NonNegativeNumber);
+
+  CLI::App* dem = add("import-dem",
+                      "Elevation rasters (metres; WGS84 ellipsoidal after adding "
+                      "--geoid-offset-m)",
+                      MapCliArgs::Command::kImportDem);
+  dem->add_option("FILES", p->inputs, "Elevation rasters")->required();
+  dem->add_option("--tile-px", p->tile_px, "Tile size, pixels (default 256)")
+      ->check(CLI::PositiveNumber);
+  dem->add_option("--geoid-offset-m", p->geoid_offset_m,
+                  "Added to every height (orthometric -> ellipsoidal), metres");
+  dem->add_option("--name", p->source_name, "Tile name prefix (one input only)")
+      ->check([](const std::string& v) { return v.empty() ? "--name is empty" : ""; });
+  dem->add_option("--crs", p->crs, "CRS override of the inputs")->check(crs_check);
+  cli::AddVersionFlags(app);
+}
+
+// Parses `args`: the arguments, or the exit code to return at once (help / version printed on
+// `out`, usage errors on `err`).
+std::variant<int, MapCliArgs> ParseOrExit(const std::vector<std::string>& args,
+                                          std::ostream& out, std::ostream& err) {
+  MapCliArgs parsed;
+  MapCliApp cli_app(&parsed);
+  if (std::optional<int> code = cli::Parse(cli_app.app, args, out, err)) return *code;
+  for (const auto& [sub, command] : cli_app.commands) {
+    if (sub->parsed()) parsed.command = command;
   }
-  if (parsed.map_path.empty()) {
-    return absl::InvalidArgumentError(absl::StrCat(command, " needs a MAP.sqlite path"));
+  if (parsed.command == MapCliArgs::Command::kInit) {
+    absl::StatusOr<std::vector<double>> origin = ParseOrigin(cli_app.origin);
+    if (!origin.ok()) return cli::UsageError(err, kProgram, origin.status().message());
+    parsed.has_origin = true;
+    parsed.origin_latitude_deg = (*origin)[0];
+    parsed.origin_longitude_deg = (*origin)[1];
+    parsed.origin_height_m = (*origin)[2];
   }
-  if (is_import && parsed.inputs.empty()) {
-    return absl::InvalidArgumentError(absl::StrCat(command, " needs at least one input after ",
-                                                   parsed.map_path));
-  }
-  if (is_import && !parsed.source_name.empty() && parsed.inputs.size() > 1) {
-    return absl::InvalidArgumentError("--name needs a single input");
-  }
-  if (parsed.command == MapCliArgs::Command::kImportXyz && parsed.inputs.size() > 1) {
-    return absl::InvalidArgumentError("import-xyz takes one directory");
-  }
-  if (is_init && !parsed.has_origin) {
-    return absl::InvalidArgumentError("init needs --origin LAT,LON,HEIGHT");
+  if (!parsed.source_name.empty() && parsed.inputs.size() > 1) {
+    return cli::UsageError(err, kProgram, "--name needs a single input");
   }
   return parsed;
+}
+
+}  // namespace
+
+absl::StatusOr<MapCliArgs> ParseMapCliArgs(const std::vector<std::string>& args) {
+  std::ostringstream out, err;
+  std::variant<int, MapCliArgs> result = ParseOrExit(args, out, err);
+  if (const int* code = std::get_if<int>(&result)) {
+    if (*code == kExitOk) return MapCliArgs{};  // help or version: command kHelp
+    std::string message = err.str();
+    message = message.substr(0, message.find('\n'));
+    const std::string prefix = absl::StrCat(kProgram, ": ");
+    if (absl::StartsWith(message, prefix)) message.erase(0, prefix.size());
+    return absl::InvalidArgumentError(message);
+  }
+  return std::get<MapCliArgs>(std::move(result));
 }
 
 std::string DefaultUtmCrs(double latitude_deg, double longitude_deg) {
@@ -354,39 +392,32 @@ std::string DefaultUtmCrs(double latitude_deg, double longitude_deg) {
 }
 
 int RunMapCli(const std::vector<std::string>& args, std::ostream& out, std::ostream& err) {
-  if (args.empty()) {
-    err << MapCliUsage();
-    return kExitUsage;
-  }
-  absl::StatusOr<MapCliArgs> parsed = ParseMapCliArgs(args);
-  if (!parsed.ok()) {
-    err << "geoloc-map: " << parsed.status().message() << "\n" << MapCliUsage();
-    return kExitUsage;
-  }
+  std::variant<int, MapCliArgs> result = ParseOrExit(args, out, err);
+  if (const int* code = std::get_if<int>(&result)) return *code;
+  const MapCliArgs& parsed = std::get<MapCliArgs>(result);
   absl::Status status;
-  switch (parsed->command) {
+  switch (parsed.command) {
     case MapCliArgs::Command::kHelp:
-      out << MapCliUsage();
       return kExitOk;
     case MapCliArgs::Command::kInit:
-      status = RunInit(*parsed, out);
+      status = RunInit(parsed, out);
       break;
     case MapCliArgs::Command::kInfo:
-      status = RunInfo(*parsed, out);
+      status = RunInfo(parsed, out);
       break;
     case MapCliArgs::Command::kSessions:
-      status = RunSessions(*parsed, out);
+      status = RunSessions(parsed, out);
       break;
     case MapCliArgs::Command::kImportOrtho:
     case MapCliArgs::Command::kImportWorldFile:
     case MapCliArgs::Command::kImportXyz:
     case MapCliArgs::Command::kImportDem:
-      status = RunMapImport(*parsed, out);
+      status = RunMapImport(parsed, out);
       break;
   }
   if (!status.ok()) {
-    err << "geoloc-map " << CommandName(parsed->command) << ": " << status.message() << "\n";
-    return kExitFailure;
+    return cli::Fail(err, kProgram, absl::StrCat(CommandName(parsed.command), ": ",
+                                                 status.message()));
   }
   return kExitOk;
 }

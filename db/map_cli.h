@@ -1,20 +1,22 @@
 // The geoloc-map command-line tool: creates a map file (init), inspects one (info, sessions)
-// and imports reference rasters (import-ortho, import-worldfile, import-xyz, import-dem). Argument parsing and each command live here so they can be unit-tested;
-// db/map_main.cc only forwards argv. Exit codes: 0 success, 1 failure, 2 usage error.
+// and imports reference rasters (import-ortho, import-worldfile, import-xyz, import-dem).
+// Argument parsing (CLI11, common/util/cli.h) and each command live here so they can be
+// unit-tested; db/map_main.cc only forwards argv. Exit codes: 0 success, 1 failure, 2 usage.
 #pragma once
 
 #include <ostream>
 #include <string>
-#include <string_view>
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "absl/strings/string_view.h"
+#include "common/util/cli.h"
 
 namespace geoloc {
 
-inline constexpr int kExitOk = 0;
-inline constexpr int kExitFailure = 1;
-inline constexpr int kExitUsage = 2;
+inline constexpr int kExitOk = cli::kExitOk;
+inline constexpr int kExitFailure = cli::kExitFailure;
+inline constexpr int kExitUsage = cli::kExitUsage;
 
 struct MapCliArgs {
   enum class Command {
@@ -41,16 +43,14 @@ struct MapCliArgs {
   double geoid_offset_m = 0;  // import-dem: added to heights (orthometric -> ellipsoidal)
 };
 
-// Usage text listing every command.
-std::string MapCliUsage();
-
-// Parses argv without the program name. INVALID_ARGUMENT (a usage error) for an unknown command
-// or option, a missing map path or --origin, or an origin that is not three numbers. The range
-// of the origin is checked by the init command, not here.
+// Parses argv without the program name; command kHelp when help or the version was asked for.
+// INVALID_ARGUMENT (a usage error) for an unknown command or option, a missing map path or
+// --origin, or an origin that is not three numbers. The range of the origin is checked by the
+// init command, not here.
 absl::StatusOr<MapCliArgs> ParseMapCliArgs(const std::vector<std::string>& args);
 
 // "LAT,LON,HEIGHT" -> {lat_deg, lon_deg, height_m}; INVALID_ARGUMENT unless three numbers.
-absl::StatusOr<std::vector<double>> ParseOrigin(std::string_view text);
+absl::StatusOr<std::vector<double>> ParseOrigin(absl::string_view text);
 
 // EPSG code of the WGS84 / UTM zone holding (lat, lon), Norway and Svalbard exceptions
 // included ("EPSG:326zz" north, "EPSG:327zz" south); UPS (EPSG:32661 / 32761) beyond

@@ -1,6 +1,6 @@
 // Tests of the geoloc-map import commands in-process: option parsing, import-ortho of a small
 // GeoTIFF (counts, idempotent re-run), a corrupt input failing with exit 1 and the map
-// unchanged, import-worldfile needing --crs, and import-dem.
+// unchanged, import-worldfile needing --crs (a usage error), and import-dem.
 #include <unistd.h>
 
 #include <filesystem>
@@ -100,7 +100,7 @@ TEST(MapCliImportTest, ImportsGeoTiffIdempotentlyAndRefusesCorruptInput) {
   EXPECT_EQ(bad.code, kExitFailure);
   EXPECT_THAT(bad.err, HasSubstr("map unchanged"));
   CliRun worldfile = Cli({"import-worldfile", map, tif});
-  EXPECT_EQ(worldfile.code, kExitFailure);
+  EXPECT_EQ(worldfile.code, kExitUsage);
   EXPECT_THAT(worldfile.err, HasSubstr("--crs"));
   CliRun d = Cli({"import-dem", map, dem, "--tile-px", "256"});
   ASSERT_EQ(d.code, kExitOk) << d.err;

@@ -9,9 +9,13 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <sstream>
 #include <string>
 
+#include <nlohmann/json.hpp>
+
+#include "common/util/version.h"
 #include "db/sqlite_database.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
@@ -85,11 +89,20 @@ TEST(MapCliArgsTest, DefaultUtmCrs) {
 TEST(MapCliInProcessTest, NoArgsAndHelp) {
   std::ostringstream out, err;
   EXPECT_EQ(RunMapCli({}, out, err), kExitUsage);
-  EXPECT_THAT(err.str(), HasSubstr("usage: geoloc-map"));
+  EXPECT_THAT(err.str(), ::testing::StartsWith("geoloc-map: A subcommand is required"));
+  EXPECT_TRUE(out.str().empty());
   std::ostringstream help_out, help_err;
   EXPECT_EQ(RunMapCli({"--help"}, help_out, help_err), kExitOk);
-  EXPECT_THAT(help_out.str(), HasSubstr("init MAP.sqlite --origin LAT,LON,HEIGHT"));
+  EXPECT_THAT(help_out.str(), HasSubstr("Usage: geoloc-map"));
+  for (const char* command : {"init", "info", "sessions", "import-ortho", "import-worldfile",
+                              "import-xyz", "import-dem"}) {
+    EXPECT_THAT(help_out.str(), HasSubstr(command));
+  }
   EXPECT_TRUE(help_err.str().empty());
+  std::ostringstream init_out, init_err;
+  EXPECT_EQ(RunMapCli({"init", "--help"}, init_out, init_err), kExitOk);
+  EXPECT_THAT(init_out.str(), HasSubstr("--origin"));
+  EXPECT_THAT(init_out.str(), HasSubstr("LAT,LON,HEIGHT"));
 }
 
 struct RunResult {
@@ -157,6 +170,7 @@ TEST_F(MapCliBinaryTest, InitThenInfo) {
   EXPECT_THAT(info.out, HasSubstr("references:     ortho_tiles 0, street_views 0, landmarks 0, "
                                   "markers 0"));
   EXPECT_THAT(info.out, HasSubstr("coverage (ENU m, east x north): none"));
+  EXPECT_THAT(info.out, HasSubstr("terrain (DEM):  dem_tiles 0\n"));
   EXPECT_THAT(info.out, HasSubstr("sessions:       0"));
 
   {  // Add an ortho tile and a session with keyframes, then look again.
@@ -191,11 +205,52 @@ TEST_F(MapCliBinaryTest, InitThenInfo) {
 
   RunResult json = Run({"info", map, "--json"});
   ASSERT_EQ(json.exit_code, 0) << json.err;
-  EXPECT_THAT(json.out, HasSubstr("\"schema_version\": " + std::to_string(kSchemaVersion)));
-  EXPECT_THAT(json.out, HasSubstr("\"crs\": \"EPSG:32632\""));
-  EXPECT_THAT(json.out, HasSubstr("\"ortho_tiles\": 1"));
-  EXPECT_THAT(json.out, HasSubstr("{\"kind\": \"ortho_tiles\", \"min_east_m\": -100.000"));
-  EXPECT_THAT(json.out, HasSubstr("\"keyframes\": 3"));
+  const nlohmann::json j = nlohmann::json::parse(json.out);
+  EXPECT_EQ(j["schema_version"], kSchemaVersion);
+  EXPECT_EQ(j["crs"], "EPSG:32632");
+  EXPECT_EQ(j["counts"]["ortho_tiles"], 1);
+  ASSERT_EQ(j["coverage"].size(), 1u);
+  EXPECT_EQ(j["coverage"][0]["kind"], "ortho_tiles");
+  EXPECT_EQ(j["coverage"][0]["min_east_m"], -100.0);
+  EXPECT_EQ(j["coverage"][0]["max_north_m"], 150.0);
+  EXPECT_EQ(j["keyframes"], 3);
+  EXPECT_EQ(j["dem"]["tiles"], 0);
+  EXPECT_TRUE(j["dem"]["coverage"].is_null());
+
+  {  // Two DEM tiles (one with a no-data cell): info lists their count, union and heights.
+    auto db = SqliteDatabase::Open(map, {});
+    ASSERT_TRUE(db.ok()) << db.status();
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    const std::vector<std::vector<float>> heights = {{301.5f, 302.0f, nan, 303.25f},
+                                                     {299.75f, 300.0f, 300.5f, 301.0f}};
+    const std::vector<EnuBox> boxes = {{-50, -40, 10, 20}, {10, -60, 70, 20}};
+    auto batch = (*db)->BeginReferenceBatch();
+    ASSERT_TRUE(batch.ok()) << batch.status();
+    for (int i = 0; i < 2; ++i) {
+      DemTileRecord dem;
+      dem.name = "dem_" + std::to_string(i);
+      dem.crs = "EPSG:32632";
+      dem.width_px = 2;
+      dem.height_px = 2;
+      dem.heights.assign(reinterpret_cast<const char*>(heights[i].data()), 4 * sizeof(float));
+      dem.footprint = boxes[i];
+      ASSERT_TRUE((*batch)->InsertDemTile(dem).ok());
+    }
+    ASSERT_TRUE((*batch)->Commit().ok());
+  }
+  info = Run({"info", map});
+  ASSERT_EQ(info.exit_code, 0) << info.err;
+  EXPECT_THAT(info.out, HasSubstr("terrain (DEM):  dem_tiles 2, ENU [-50.0, 70.0] x [-60.0, 20.0], "
+                                  "heights 299.75 to 303.25 m (WGS84 ellipsoidal)"));
+  json = Run({"info", map, "--json"});
+  ASSERT_EQ(json.exit_code, 0) << json.err;
+  const nlohmann::json d = nlohmann::json::parse(json.out)["dem"];
+  EXPECT_EQ(d["tiles"], 2);
+  EXPECT_EQ(d["coverage"]["min_east_m"], -50.0);
+  EXPECT_EQ(d["coverage"]["max_east_m"], 70.0);
+  EXPECT_EQ(d["coverage"]["min_north_m"], -60.0);
+  EXPECT_EQ(d["min_height_m"], 299.75);
+  EXPECT_EQ(d["max_height_m"], 303.25);
 
   RunResult sessions = Run({"sessions", map});
   ASSERT_EQ(sessions.exit_code, 0) << sessions.err;
@@ -260,9 +315,17 @@ TEST_F(MapCliBinaryTest, UsageExitCodes) {
   RunResult unknown = Run({"explode", "m.sqlite"});
   EXPECT_EQ(unknown.exit_code, 2);
   EXPECT_THAT(unknown.err, HasSubstr("unknown command 'explode'"));
+  EXPECT_THAT(unknown.err, ::testing::StartsWith("geoloc-map: "));
   RunResult help = Run({"--help"});
   EXPECT_EQ(help.exit_code, 0);
-  EXPECT_THAT(help.out, HasSubstr("usage: geoloc-map"));
+  EXPECT_THAT(help.out, HasSubstr("Usage: geoloc-map"));
+  RunResult version = Run({"info", "--version"});
+  EXPECT_EQ(version.exit_code, 0);
+  EXPECT_EQ(version.out, std::string("geoloc-map ") + kGeolocVersion + "\n");
+  RunResult extra = Run({"info", "a.sqlite", "b.sqlite"});
+  EXPECT_EQ(extra.exit_code, 2);
+  EXPECT_THAT(extra.err, ::testing::StartsWith("geoloc-map: "));
+  EXPECT_THAT(extra.err, HasSubstr("b.sqlite"));
 }
 
 }  // namespace

@@ -1,12 +1,240 @@
-# geoloc-server configuration (geoloc-server --config deploy/server.example.yaml).
-# Every key is also a flag; flags given on the command line win over this file.
+# geoloc-server configuration (geoloc-server --config deploy/server.example.yaml): every key with
+# its default (server/server_options_test.cc checks this file against the option registry).
+# Regenerate with: geoloc-server --dump-config --map /var/lib/geoloc/map.sqlite
+# Every key is also a flag (`geoloc-server --help`: ortho.min_inliers is --ortho-min-inliers);
+# flags given on the command line win over this file. Heights are WGS84 ellipsoidal.
+# SQLite map file (created by geoloc-map init)
 map: /var/lib/geoloc/map.sqlite
-listen: 127.0.0.1:50051
-worker_threads: 2            # engine pool; heavy work never runs on gRPC threads
-max_queued_tasks: 256        # beyond this, requests get RESOURCE_EXHAUSTED
-max_inflight_keyframes: 8    # per session; reads pause beyond this (backpressure)
-max_sessions: 64             # concurrent Fly streams
-max_message_mib: 16          # largest accepted message
-store_images: false          # keep keyframe JPEGs when a client asks (SessionStart.store_images)
-reflection: false            # gRPC server reflection (grpcurl); off in production
-shutdown_deadline_s: 10      # drain time on SIGTERM before streams are cancelled
+# host:port to serve on; port 0 picks a free one
+listen: "127.0.0.1:50051"
+# If set, the chosen port is written to this file
+port_file: ""
+# Engine pool size, [1, 256]; heavy work never runs on gRPC threads
+worker_threads: 2
+# Pool queue bound; beyond it requests get RESOURCE_EXHAUSTED
+max_queued_tasks: 256
+# Per session: reads pause beyond this many queued keyframes (backpressure)
+max_inflight_keyframes: 8
+# Concurrent Fly streams
+max_sessions: 64
+# Largest accepted message, MiB, (0, 1024]
+max_message_mib: 16
+# Keep keyframe JPEGs when a client asks (SessionStart.store_images)
+store_images: false
+# gRPC server reflection (grpcurl); off in production
+reflection: false
+# Drain time on SIGINT/SIGTERM before streams are cancelled, seconds
+shutdown_deadline_s: 10
+
+log:
+  # Least severe level logged: debug, info, warning or error
+  level: info
+  # Log one JSON object per line on stderr (for log shippers)
+  json: false
+
+fusion:
+  # Fusion method: robust Sim(3) pose graph, or seed 000's eq. 3 scale
+  method: pose_graph
+  # VO edges: per-keyframe log-scale random walk, or one scale per segment
+  vo_edge_model: sim3
+  # Robust loss on fix / GNSS priors
+  robust_loss: cauchy
+  # Robust loss scale, sigmas
+  robust_loss_scale: 3
+  # Fixes with a larger whitened residual (or Mahalanobis distance) are not used
+  outlier_gate_sigma: 5
+  # VO rotation noise
+  vo_rotation_sigma_deg_per_sqrt_100m: 0.5
+  # VO rotation noise floor per edge
+  vo_rotation_sigma_floor_deg: 0.02
+  # VO translation noise, of step length
+  vo_translation_sigma_fraction: 0.02
+  # VO translation noise floor per edge
+  vo_translation_sigma_floor_m: 0.02
+  # Log-scale random walk (sim3 edges)
+  scale_walk_sigma_per_sqrt_100m: 0.03
+  # Fixes needed to initialise a VO segment
+  min_fixes_to_initialize: 3
+  # Robust Umeyama inlier threshold
+  init_inlier_threshold_m: 10
+  # RMS spread of the fixes along the track
+  init_min_spread_m: 10
+  # Below: collinear fixes, needing fix rotations or attitude
+  init_min_lateral_spread_m: 4
+  # Initialisation RANSAC iterations
+  init_ransac_iterations: 300
+  # Per-keyframe solve over the newest keyframes
+  sliding_window_keyframes: 20
+  # Solver iterations per window solve
+  window_max_iterations: 5
+  # Window reaches back to the last fix (bounded)
+  max_window_extension: 300
+  # Solver iterations of a full optimization
+  full_max_iterations: 30
+  # Full optimizations at least this many keyframes apart
+  full_optimization_min_interval: 10
+  # ... and this fraction of the keyframes so far
+  full_optimization_interval_fraction: 0.01
+  # An unsolved snapshot is solved by the keyframe this many later
+  full_optimization_lag_keyframes: 3
+  # Full optimization covers the newest N keyframes; 0 = all
+  full_max_keyframes: 4000
+  # Corrections reported beyond this move
+  changed_pose_threshold_m: 0.05
+  # ... or this rotation
+  changed_pose_threshold_deg: 0.1
+  # GNSS as absolute priors (robust loss)
+  use_gnss: true
+  # GNSS may initialise a segment without fixes
+  initialize_from_gnss: true
+  # IMU tilt (and yaw if given) priors
+  use_attitude: true
+  # New GNSS priors that request a full optimization
+  gnss_full_optimization_interval: 10
+  # VO reset bridge: largest speed across a reset
+  bridge_max_speed_mps: 15
+  # VO reset bridge: rotation sigma
+  bridge_rotation_sigma_deg: 15
+  # LOCALIZED needs an absolute constraint within this time
+  localized_max_time_from_fix_s: 10
+  # ... and a horizontal sigma below this
+  localized_max_sigma_m: 10
+  paper:
+    # paper method: scale chosen when sigma/mean <= r_in
+    r_in: 0.04
+    # paper method: scale reset when sigma/mean >= r_out
+    r_out: 0.02
+    # paper method: eq. (1) noise of d_s, VO units
+    sigma_s: 0.05
+    # paper method: eq. (1) noise of d_g, metres
+    sigma_g_m: 3
+    # paper method: a new fix pairs with the previous one this far away
+    min_pair_distance_m: 20
+    # paper method: eq. (5) edge sigma
+    edge_sigma: 1
+
+ortho:
+  # Orthophoto registration of JPEG keyframes
+  enabled: true
+  features:
+    # Keyframe feature detector
+    detector: SIFT
+    # Keyframe features (strongest); 0 = no limit
+    max_features: 2000
+    # ASIFT tilts; 0 = off
+    affine_tilts: 0
+    # SIFT contrast threshold
+    sift_contrast_threshold: 0.02
+    # AKAZE detector threshold
+    akaze_threshold: 0.0005
+    # ORB FAST threshold
+    orb_fast_threshold: 10
+  # RootSIFT descriptors
+  root_sift: true
+  # Map-side extraction when no features are stored
+  tile_max_features: 4000
+  matching:
+    # Lowe ratio; 1 = off
+    ratio: 0.8
+    # Keep only mutual nearest neighbours
+    mutual: true
+    # KD-tree from this many train rows
+    flann_min_train: 3000
+    # FLANN trees
+    flann_trees: 4
+    # FLANN checks
+    flann_checks: 64
+    # Seed of the KD-tree construction
+    seed: 0
+  # Image-to-ortho model
+  model: homography
+  # Robust estimator (OpenCV USAC)
+  usac_method: magsac
+  # Inlier threshold, keyframe pixels
+  ransac_threshold_px: 3
+  # Robust estimator iterations
+  ransac_max_iterations: 5000
+  # Robust estimator confidence
+  ransac_confidence: 0.999
+  # Inlier floor below which no count is evidence
+  min_inliers: 8
+  # Accept when log10 NFA of the inlier set is below this
+  max_log_nfa: -8
+  # Least inlier ratio
+  min_inlier_ratio: 0.08
+  # Edge-correlation check (unguided)
+  min_edge_correlation: 0.1
+  # Largest singular value ratio of the image->ground map
+  max_anisotropy: 8
+  # Footprint scale vs expectation (altitude known)
+  max_scale_error: 2.5
+  # Search radius, prior sigmas
+  search_sigma_factor: 3
+  # Search radius floor
+  min_search_radius_m: 10
+  # Search radius ceiling
+  max_search_radius_m: 100
+  # Footprint radius without altitude
+  default_footprint_radius_m: 60
+  # Largest footprint radius
+  max_footprint_radius_m: 300
+  # Keyframe resampled to this times the ortho GSD
+  matching_gsd_ratio: 0.7
+  # Rectify onto the ground by the attitude prior
+  rectify_with_attitude: true
+  # Rectified view north-up (false: image axes)
+  rectify_north_up: true
+  # Working resolution: least footprint span, pixels
+  min_view_px: 480
+  # Working resolution: largest ortho upsampling
+  max_ortho_upsample: 4
+  # Features of an upsampled ortho crop
+  upsampled_max_features: 4000
+  # Heading sigma above which the prior's yaw is not trusted for guided matching
+  max_guided_yaw_sigma_deg: 10
+  # Match guided by the prior
+  guided_matching: true
+  # Guided matching radius floor
+  guided_min_radius_m: 4
+  # Lowe ratio among the guided candidates
+  guided_ratio: 0.9
+  # Guided radius beyond which a voted shift recentres
+  recentre_radius_m: 8
+  # Inlier floor of guided registrations
+  min_inliers_guided: 8
+  # Edge-correlation check on guided ones too
+  edge_check_guided: false
+  # Largest deviation from the attitude prior
+  max_attitude_deviation_deg: 3
+  # PnP with the attitude prior as a soft term
+  use_attitude_prior_in_pose: true
+  # AGL hypotheses tried without altitude, metres
+  scale_search_agl_m: [30, 60, 120, 15]
+  # Drop keypoints on roads (needs a semantic layer)
+  filter_roads: false
+  # Drop keypoints on buildings (needs a semantic layer)
+  filter_buildings: false
+  # Drop keypoints inside detection boxes
+  filter_vehicles: false
+  # Growth of the detection boxes, pixels
+  vehicle_margin_px: 4
+  # PnP skips inliers inside detection boxes
+  exclude_vehicles_from_pose: true
+  # ... unless fewer than this would remain
+  min_pose_points: 8
+  # Nearest tiles kept per registration
+  max_tiles: 64
+  # Map features kept per registration
+  max_reference_features: 60000
+  # Decoded tiles kept in the LRU cache
+  cache_tiles: 128
+  # Ground height without DEM and without AGL (ENU up)
+  flat_ground_up_m: 0
+  # Floor of the covariance's pixel sigma
+  min_reprojection_sigma_px: 0.5
+  # Ortho georeference accuracy added to the covariance, metres
+  ortho_georeference_sigma_m: 0
+  # Fraction of the ortho GSD added likewise
+  ortho_gsd_sigma_fraction: 0.25
+  # Seed of every random choice of the registrar
+  rng_seed: 0

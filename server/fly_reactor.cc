@@ -2,6 +2,7 @@
 #include "server/fly_reactor.h"
 
 #include "absl/strings/str_cat.h"
+#include "common/util/logging.h"
 #include "server/grpc_status.h"
 
 namespace geoloc {
@@ -9,7 +10,10 @@ namespace geoloc {
 FlyReactor* FlyReactor::Create(const MapContext* map, ThreadPool* pool,
                                const ServerOptions& options, std::atomic<int>* active_sessions) {
   std::shared_ptr<FlyReactor> reactor(new FlyReactor(map, pool, options, active_sessions));
-  reactor->self_ = reactor;
+  {
+    absl::MutexLock lock(&reactor->mutex_);
+    reactor->self_ = reactor;
+  }
   reactor->Begin();
   return reactor.get();
 }
@@ -25,8 +29,10 @@ FlyReactor::FlyReactor(const MapContext* map, ThreadPool* pool, const ServerOpti
                               .fusion = options.fusion})) {}
 
 void FlyReactor::Begin() {
-  std::lock_guard<std::mutex> lock(mutex_);
+  absl::MutexLock lock(&mutex_);
   if (active_sessions_->fetch_add(1) >= options_.max_sessions) {
+    LOG(WARNING) << "refused a Fly stream: " << options_.max_sessions
+                 << " concurrent sessions already (RESOURCE_EXHAUSTED)";
     FailLocked(grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
                             absl::StrCat("server is at its limit of ", options_.max_sessions,
                                          " concurrent sessions; retry later")));
@@ -37,7 +43,7 @@ void FlyReactor::Begin() {
 }
 
 void FlyReactor::OnReadDone(bool ok) {
-  std::lock_guard<std::mutex> lock(mutex_);
+  absl::MutexLock lock(&mutex_);
   reading_ = false;
   if (finish_requested_) {
     MaybeFinishLocked();
@@ -67,7 +73,7 @@ void FlyReactor::OnReadDone(bool ok) {
         std::vector<v1::FlightUpdate> out;
         auto accepted = session_->Start(start);
         if (!accepted.ok()) {
-          std::lock_guard<std::mutex> inner(mutex_);
+          absl::MutexLock inner(&mutex_);
           FailLocked(ToGrpcStatus(accepted.status()));
           return out;
         }
@@ -92,7 +98,7 @@ void FlyReactor::OnReadDone(bool ok) {
       final_status_ = grpc::Status::OK;
       SubmitLocked([this] {
         if (absl::Status s = session_->End(); !s.ok()) {
-          std::lock_guard<std::mutex> inner(mutex_);
+          absl::MutexLock inner(&mutex_);
           final_status_ = ToGrpcStatus(s);
         }
         return std::vector<v1::FlightUpdate>{};
@@ -112,7 +118,7 @@ void FlyReactor::SubmitLocked(std::function<std::vector<v1::FlightUpdate>()> wor
   auto self = shared_from_this();
   const bool queued = queue_->Submit([self, work = std::move(work)] {
     std::vector<v1::FlightUpdate> updates = work();
-    std::lock_guard<std::mutex> lock(self->mutex_);
+    absl::MutexLock lock(&self->mutex_);
     --self->inflight_;
     for (auto& update : updates) self->EnqueueLocked(std::move(update));
     self->MaybeOptimizeLocked();
@@ -121,6 +127,8 @@ void FlyReactor::SubmitLocked(std::function<std::vector<v1::FlightUpdate>()> wor
   });
   if (!queued) {
     --inflight_;
+    LOG(WARNING) << "session " << session_->public_id()
+                 << ": work queue full, ending the stream (RESOURCE_EXHAUSTED)";
     FailLocked(grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
                             "server work queue is full; slow down or retry later"));
   }
@@ -133,7 +141,7 @@ void FlyReactor::MaybeOptimizeLocked() {
   auto self = shared_from_this();
   const bool queued = pool_->TrySubmit([self] {
     std::vector<v1::FlightUpdate> updates = self->session_->Optimize();
-    std::lock_guard<std::mutex> lock(self->mutex_);
+    absl::MutexLock lock(&self->mutex_);
     --self->inflight_;
     self->optimizing_ = false;
     for (auto& update : updates) self->EnqueueLocked(std::move(update));
@@ -142,6 +150,8 @@ void FlyReactor::MaybeOptimizeLocked() {
     self->MaybeFinishLocked();
   });
   if (!queued) {  // overloaded: the next keyframe retries
+    GEOLOC_LOG_DEBUG << "session " << session_->public_id()
+                     << ": pool full, full optimization deferred to the next keyframe";
     optimizing_ = false;
     --inflight_;
   }
@@ -157,7 +167,7 @@ void FlyReactor::EnqueueLocked(v1::FlightUpdate update) {
 }
 
 void FlyReactor::OnWriteDone(bool ok) {
-  std::lock_guard<std::mutex> lock(mutex_);
+  absl::MutexLock lock(&mutex_);
   writing_ = false;
   if (!ok) {
     // The client is gone: nothing more can be delivered.
@@ -178,7 +188,7 @@ void FlyReactor::OnWriteDone(bool ok) {
 }
 
 void FlyReactor::OnCancel() {
-  std::lock_guard<std::mutex> lock(mutex_);
+  absl::MutexLock lock(&mutex_);
   cancelled_ = true;
   if (!finish_requested_) {
     finish_requested_ = true;
@@ -205,6 +215,19 @@ void FlyReactor::MaybeFinishLocked() {
   if (!finish_requested_ || finished_ || inflight_ > 0 || writing_) return;
   if (!outbox_.empty() && !cancelled_) return;
   finished_ = true;
+  // No task runs for this reactor now (inflight_ == 0), so reading the session is safe.
+  const std::string who =
+      session_->started()
+          ? absl::StrCat("drone \"", session_->drone_id(), "\" session ", session_->public_id())
+          : std::string("no session started");
+  if (final_status_.ok()) {
+    LOG(INFO) << "Fly stream finished OK: " << who;
+  } else {
+    LOG(WARNING) << "Fly stream ended: " << who << ": "
+                 << absl::StatusCodeToString(
+                        static_cast<absl::StatusCode>(final_status_.error_code()))
+                 << ": " << final_status_.error_message();
+  }
   Finish(final_status_);
 }
 
@@ -212,7 +235,7 @@ void FlyReactor::OnDone() {
   active_sessions_->fetch_sub(1);
   std::shared_ptr<FlyReactor> keep;
   {
-    std::lock_guard<std::mutex> lock(mutex_);
+    absl::MutexLock lock(&mutex_);
     keep = std::move(self_);
   }
   // `keep` releases the last gRPC-side reference here; queued tasks may hold others.

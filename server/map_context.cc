@@ -5,6 +5,7 @@
 #include <limits>
 
 #include "common/util/status_macros.h"
+#include "engine/localization/ortho_engine.h"
 
 namespace geoloc {
 
@@ -15,6 +16,12 @@ absl::StatusOr<std::unique_ptr<MapContext>> LoadMapContext(Database* db) {
   map->frame = LocalFrame({map->meta.origin_latitude_deg, map->meta.origin_longitude_deg,
                            map->meta.origin_height_m});
   return map;
+}
+
+absl::Status EnableOrthoEngine(MapContext* map, const OrthoRegistrarOptions& options) {
+  GEOLOC_ASSIGN_OR_RETURN(map->ortho, OrthoRegistrar::Create(map->db, map->frame, options));
+  map->engines.push_back(std::make_unique<OrthoEngine>(map->ortho.get(), map->db));
+  return absl::OkStatus();
 }
 
 absl::StatusOr<v1::MapInfo> BuildMapInfo(const MapContext& map) {

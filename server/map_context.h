@@ -3,10 +3,12 @@
 #pragma once
 
 #include <memory>
+#include <vector>
 
 #include "absl/status/statusor.h"
 #include "common/geo/geodetic.h"
-#include "common/localization/ortho_registrar.h"
+#include "engine/core/engine.h"
+#include "engine/localization/ortho_registrar.h"
 #include "db/database.h"
 #include "geoloc/v1/localization.pb.h"
 
@@ -16,12 +18,19 @@ struct MapContext {
   Database* db = nullptr;  // not owned
   MapMeta meta;
   LocalFrame frame{GeodeticPoint{}};
-  // Engines shared by every session (thread-safe); null when disabled.
+  // The ortho registrar behind the ortho engine (thread-safe); null when disabled.
   std::unique_ptr<OrthoRegistrar> ortho;
+  // Localization engines shared by every session and LocalizeFrame (thread-safe), in the order
+  // they run; a keyframe runs those with data near its priors.
+  std::vector<std::unique_ptr<engine::Engine>> engines;
 };
 
 // Reads the map's metadata; FAILED_PRECONDITION for an uninitialised map file.
 absl::StatusOr<std::unique_ptr<MapContext>> LoadMapContext(Database* db);
+
+// Creates the ortho registrar over the map's store and appends its engine to `map->engines`.
+// INVALID_ARGUMENT when the options do not validate.
+absl::Status EnableOrthoEngine(MapContext* map, const OrthoRegistrarOptions& options);
 
 // Fresh MapInfo: metadata, counts per kind and coverage boxes (queried from the store).
 absl::StatusOr<v1::MapInfo> BuildMapInfo(const MapContext& map);

@@ -1,7 +1,7 @@
 // Pose conversions between engine and wire.
 #include "server/pose_convert.h"
 
-#include "common/fusion/geodetic_pose.h"
+#include "engine/fusion/geodetic_pose.h"
 
 namespace geoloc {
 namespace {
@@ -79,8 +79,8 @@ KeyframeInput ToKeyframeInput(const MapContext& map, const v1::Keyframe& k) {
                               Eigen::Vector3d(t.x(), t.y(), t.z()));
   input.vo_segment = k.vo_segment();
   input.gnss = ToGnssObservation(map, k);
-  // AttitudePrior is the body attitude; without body-to-camera extrinsics in the protocol it
-  // cannot constrain the camera, so it is logged but not fused (see ARCHITECTURE.md).
+  // The camera attitude (a keyframe's CameraAttitude, or its body AttitudePrior through the
+  // session's camera mount) is set by the Session, which knows the mount.
   return input;
 }
 

@@ -4,7 +4,7 @@
 
 #include <optional>
 
-#include "common/fusion/fusion_types.h"
+#include "engine/fusion/fusion_types.h"
 #include "geoloc/v1/localization.pb.h"
 #include "server/map_context.h"
 
@@ -18,7 +18,7 @@ v1::KeyframePose ToWirePose(const MapContext& map, const FusedPose& pose);
 // A keyframe's GNSS prior in the map's ENU frame; nullopt when absent.
 std::optional<GnssObservation> ToGnssObservation(const MapContext& map, const v1::Keyframe& k);
 
-// Engine view of a keyframe (VO pose, segment, GNSS).
+// Fusion's view of a keyframe (VO pose, segment, GNSS; the session adds the camera attitude).
 KeyframeInput ToKeyframeInput(const MapContext& map, const v1::Keyframe& keyframe);
 
 }  // namespace geoloc

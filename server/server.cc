@@ -9,6 +9,8 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
+#include "common/util/logging.h"
 #include "common/util/status_macros.h"
 
 namespace geoloc {
@@ -19,10 +21,7 @@ absl::Status GeolocServer::Start() {
   GEOLOC_RETURN_IF_ERROR(options_.Validate());
   GEOLOC_ASSIGN_OR_RETURN(db_, OpenDatabase(options_.map_path, DatabaseOptions{}));
   GEOLOC_ASSIGN_OR_RETURN(map_, LoadMapContext(db_.get()));
-  if (options_.enable_ortho) {
-    GEOLOC_ASSIGN_OR_RETURN(map_->ortho,
-                            OrthoRegistrar::Create(db_.get(), map_->frame, options_.ortho));
-  }
+  if (options_.enable_ortho) GEOLOC_RETURN_IF_ERROR(EnableOrthoEngine(map_.get(), options_.ortho));
   pool_ = std::make_unique<ThreadPool>(options_.worker_threads, options_.max_queued_tasks);
   localization_ = std::make_unique<LocalizationService>(map_.get(), pool_.get(), options_);
   map_service_ = std::make_unique<MapServiceImpl>(map_.get(), pool_.get());
@@ -41,6 +40,11 @@ absl::Status GeolocServer::Start() {
                                                " (address in use or not local?)"));
   }
   server_->GetHealthCheckService()->SetServingStatus(true);
+  std::vector<std::string> engines;
+  for (const auto& engine : map_->engines) engines.push_back(engine->name());
+  LOG(INFO) << "serving map " << map_->meta.map_id << " on " << options_.listen << " (port "
+            << port_ << "), " << options_.worker_threads << " workers, engines: "
+            << (engines.empty() ? "none" : absl::StrJoin(engines, ", "));
   if (!options_.port_file.empty()) {
     std::ofstream out(options_.port_file + ".tmp");
     out << port_ << "\n";
@@ -76,15 +80,25 @@ void GeolocServer::Shutdown() {
   if (shut_down_) return;
   shut_down_ = true;
   if (server_) {
+    LOG(INFO) << "shutdown: not serving new calls; draining open streams (deadline "
+              << options_.shutdown_deadline_s << " s, " << localization_->active_sessions()
+              << " sessions open)";
     server_->GetHealthCheckService()->SetServingStatus(false);
     const auto deadline = std::chrono::system_clock::now() +
                           std::chrono::milliseconds(static_cast<int64_t>(
                               options_.shutdown_deadline_s * 1000));
     server_->Shutdown(deadline);  // waits for streams, cancels what is left at the deadline
+    LOG(INFO) << "shutdown: streams closed; finishing queued work";
   }
   if (pool_) pool_->Shutdown();   // finishes queued work (persists what was read)
   if (server_) server_->Wait();
-  if (db_) db_->Checkpoint().IgnoreError();
+  if (db_) {
+    if (absl::Status s = db_->Checkpoint(); !s.ok()) {
+      LOG(WARNING) << "shutdown: store checkpoint failed: " << s.message();
+    } else {
+      LOG(INFO) << "shutdown: queued work done, store checkpointed";
+    }
+  }
 }
 
 }  // namespace geoloc

@@ -1,18 +1,450 @@
-// ServerOptions: validation, YAML loading (yaml-cpp) and flag parsing.
+// ServerOptions: the option registry (one entry per option feeding YAML, flags, banner and the
+// example config), validation, YAML loading (yaml-cpp) and the command line (CLI11).
 #include "server/server_options.h"
 
 #include <yaml-cpp/yaml.h>
 
-#include <cstdlib>
-#include <functional>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <limits>
 #include <map>
+#include <memory>
+#include <type_traits>
+#include <utility>
 
+#include <opencv2/calib3d.hpp>
+
+#include "absl/strings/ascii.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
+#include "absl/strings/str_replace.h"
+#include "absl/strings/str_split.h"
+#include "common/util/cli.h"
 #include "common/util/status_macros.h"
 
 namespace geoloc {
+namespace {
+
+constexpr char kProgram[] = "geoloc-server";
+
+absl::Status BadValue(const std::string& key, const std::string& text, const std::string& what) {
+  return absl::InvalidArgumentError(absl::StrCat(key, ": '", text, "' is not ", what));
+}
+
+// Shortest decimal text that reads back as exactly `v`.
+std::string FormatDouble(double v) {
+  // Start with enough digits for the integer part, so 10 reads "10" rather than "1e+01".
+  int first = 1;
+  if (std::isfinite(v) && std::abs(v) >= 1 && std::abs(v) < 1e15) {
+    first = static_cast<int>(std::floor(std::log10(std::abs(v)))) + 1;
+  }
+  for (int precision = first; precision <= 17; ++precision) {
+    const std::string text = absl::StrFormat("%.*g", precision, v);
+    double back = 0;
+    if (absl::SimpleAtod(text, &back) && back == v) return text;
+  }
+  return absl::StrFormat("%.17g", v);
+}
+
+// Text <-> value for each field type the options use.
+absl::Status Parse(const std::string& key, const std::string& text, bool* out) {
+  if (!absl::SimpleAtob(text, out)) return BadValue(key, text, "true or false");
+  return absl::OkStatus();
+}
+absl::Status Parse(const std::string& key, const std::string& text, double* out) {
+  if (!absl::SimpleAtod(text, out) || std::isnan(*out)) return BadValue(key, text, "a number");
+  return absl::OkStatus();
+}
+absl::Status Parse(const std::string& key, const std::string& text, std::string* out) {
+  *out = text;
+  return absl::OkStatus();
+}
+template <typename Int>
+  requires std::is_integral_v<Int>
+absl::Status Parse(const std::string& key, const std::string& text, Int* out) {
+  int64_t v = 0;
+  if (!absl::SimpleAtoi(text, &v) || v < static_cast<int64_t>(std::numeric_limits<Int>::min()) ||
+      static_cast<uint64_t>(std::max<int64_t>(v, 0)) > std::numeric_limits<Int>::max()) {
+    return BadValue(key, text,
+                    absl::StrCat("an integer in [", std::numeric_limits<Int>::min(), ", ",
+                                 std::numeric_limits<Int>::max(), "]"));
+  }
+  *out = static_cast<Int>(v);
+  return absl::OkStatus();
+}
+absl::Status Parse(const std::string& key, const std::string& text, std::vector<double>* out) {
+  std::string list(absl::StripAsciiWhitespace(text));
+  if (!list.empty() && list.front() == '[' && list.back() == ']') {
+    list = list.substr(1, list.size() - 2);
+  }
+  std::vector<double> values;
+  for (absl::string_view part : absl::StrSplit(list, ',', absl::SkipWhitespace())) {
+    double v = 0;
+    if (!absl::SimpleAtod(part, &v) || !std::isfinite(v)) {
+      return BadValue(key, text, "a list of numbers (e.g. 30,60,120)");
+    }
+    values.push_back(v);
+  }
+  *out = std::move(values);
+  return absl::OkStatus();
+}
+
+std::string Format(bool v) { return v ? "true" : "false"; }
+std::string Format(double v) { return FormatDouble(v); }
+std::string Format(const std::string& v) {
+  // Quote anything YAML could read as something else (empty, special characters).
+  const bool plain = !v.empty() && v.find_first_of(":#{}[],&*!|>'\"%@`") == std::string::npos &&
+                     v.front() != ' ' && v.back() != ' ' && v.front() != '-';
+  if (plain) return v;
+  return absl::StrCat("\"", absl::StrReplaceAll(v, {{"\\", "\\\\"}, {"\"", "\\\""}}), "\"");
+}
+template <typename Int>
+  requires std::is_integral_v<Int>
+std::string Format(Int v) {
+  return absl::StrCat(v);
+}
+std::string Format(const std::vector<double>& v) {
+  std::vector<std::string> parts;
+  for (double x : v) parts.push_back(FormatDouble(x));
+  return absl::StrCat("[", absl::StrJoin(parts, ", "), "]");
+}
+
+// Builds the list; fields are reached through accessors so that one registration serves any
+// ServerOptions instance (parsing, defaults, the banner).
+class Registry {
+ public:
+  void Group(std::string group) { group_ = std::move(group); }
+
+  // `flags` empty: "--" + key with '.' and '_' turned into '-'.
+  template <typename Access>
+  void Add(std::string key, Access access, std::string help, std::string flags = "") {
+    using T = std::remove_reference_t<decltype(access(std::declval<ServerOptions&>()))>;
+    ServerOption option = Base(std::move(key), std::move(help), std::move(flags));
+    option.is_bool = std::is_same_v<T, bool>;
+    option.type_name = std::is_same_v<T, std::string>           ? "TEXT"
+                       : std::is_same_v<T, double>              ? "NUMBER"
+                       : std::is_same_v<T, std::vector<double>> ? "LIST"
+                                                                : "INT";
+    const std::string k = option.key;
+    option.set = [k, access](const std::string& text, ServerOptions* o) {
+      T value{};
+      GEOLOC_RETURN_IF_ERROR(Parse(k, text, &value));
+      access(*o) = std::move(value);
+      return absl::OkStatus();
+    };
+    option.get = [access](const ServerOptions& o) {
+      return Format(access(const_cast<ServerOptions&>(o)));
+    };
+    list_.push_back(std::move(option));
+  }
+
+  // An enum (or an int with named values) written by name.
+  template <typename Access, typename E>
+  void AddEnum(std::string key, Access access, std::vector<std::pair<std::string, E>> names,
+               std::string help) {
+    std::vector<std::string> choices;
+    for (const auto& [name, value] : names) choices.push_back(name);
+    ServerOption option = Base(std::move(key), help, "");
+    option.type_name = absl::StrJoin(choices, "|");
+    const std::string k = option.key;
+    option.set = [k, access, names, choices](const std::string& text, ServerOptions* o) {
+      for (const auto& [name, value] : names) {
+        if (absl::AsciiStrToLower(text) == absl::AsciiStrToLower(name)) {
+          access(*o) = value;
+          return absl::OkStatus();
+        }
+      }
+      return BadValue(k, text, absl::StrCat("one of ", absl::StrJoin(choices, ", ")));
+    };
+    option.get = [access, names](const ServerOptions& o) {
+      const E value = access(const_cast<ServerOptions&>(o));
+      for (const auto& [name, v] : names) {
+        if (v == value) return name;
+      }
+      return absl::StrCat(static_cast<int64_t>(value));  // not a named value: shown as is
+    };
+    list_.push_back(std::move(option));
+  }
+
+  // A value stored in other units than written (max_message_mib).
+  void AddCustom(std::string key, std::string help,
+                 std::function<absl::Status(const std::string&, ServerOptions*)> set,
+                 std::function<std::string(const ServerOptions&)> get) {
+    ServerOption option = Base(std::move(key), std::move(help), "");
+    option.type_name = "NUMBER";
+    option.set = std::move(set);
+    option.get = std::move(get);
+    list_.push_back(std::move(option));
+  }
+
+  std::vector<ServerOption> Take() { return std::move(list_); }
+
+ private:
+  ServerOption Base(std::string key, std::string help, std::string flags) {
+    ServerOption option;
+    if (flags.empty()) flags = "--" + absl::StrReplaceAll(key, {{".", "-"}, {"_", "-"}});
+    option.key = std::move(key);
+    option.flags = std::move(flags);
+    option.help = std::move(help);
+    option.group = group_;
+    return option;
+  }
+
+  std::string group_;
+  std::vector<ServerOption> list_;
+};
+
+// `path` is both the field of ServerOptions and the YAML key.
+#define GEOLOC_OPTION(registry, path, help) \
+  (registry).Add(#path, [](ServerOptions& o) -> auto& { return o.path; }, help)
+#define GEOLOC_ENUM_OPTION(registry, path, names, help) \
+  (registry).AddEnum(#path, [](ServerOptions& o) -> auto& { return o.path; }, names, help)
+
+std::vector<ServerOption> BuildOptionList() {
+  Registry r;
+  r.Group("Server");
+  r.Add("map", [](ServerOptions& o) -> auto& { return o.map_path; },
+        "SQLite map file (created by geoloc-map init)");
+  GEOLOC_OPTION(r, listen, "host:port to serve on; port 0 picks a free one");
+  GEOLOC_OPTION(r, port_file, "If set, the chosen port is written to this file");
+  r.Add("worker_threads", [](ServerOptions& o) -> auto& { return o.worker_threads; },
+        "Engine pool size, [1, 256]; heavy work never runs on gRPC threads",
+        "--threads,--worker-threads");
+  r.Add("max_queued_tasks", [](ServerOptions& o) -> auto& { return o.max_queued_tasks; },
+        "Pool queue bound; beyond it requests get RESOURCE_EXHAUSTED",
+        "--max-queued,--max-queued-tasks");
+  r.Add("max_inflight_keyframes",
+        [](ServerOptions& o) -> auto& { return o.max_inflight_keyframes; },
+        "Per session: reads pause beyond this many queued keyframes (backpressure)",
+        "--max-inflight,--max-inflight-keyframes");
+  GEOLOC_OPTION(r, max_sessions, "Concurrent Fly streams");
+  r.AddCustom(
+      "max_message_mib", "Largest accepted message, MiB, (0, 1024]",
+      [](const std::string& text, ServerOptions* o) {
+        double mib = 0;
+        GEOLOC_RETURN_IF_ERROR(Parse("max_message_mib", text, &mib));
+        if (!(mib > 0 && mib <= 1024)) return BadValue("max_message_mib", text, "in (0, 1024]");
+        o->max_message_bytes = static_cast<size_t>(mib * (1 << 20));
+        return absl::OkStatus();
+      },
+      [](const ServerOptions& o) {
+        return FormatDouble(static_cast<double>(o.max_message_bytes) / (1 << 20));
+      });
+  GEOLOC_OPTION(r, store_images,
+                "Keep keyframe JPEGs when a client asks (SessionStart.store_images)");
+  r.Add("reflection", [](ServerOptions& o) -> auto& { return o.enable_reflection; },
+        "gRPC server reflection (grpcurl); off in production");
+  GEOLOC_OPTION(r, shutdown_deadline_s,
+                "Drain time on SIGINT/SIGTERM before streams are cancelled, seconds");
+
+  r.Group("Logging");
+  GEOLOC_OPTION(r, log.level, "Least severe level logged: debug, info, warning or error");
+  GEOLOC_OPTION(r, log.json, "Log one JSON object per line on stderr (for log shippers)");
+
+  r.Group("Session fusion (engine/fusion/fusion_options.h)");
+  GEOLOC_ENUM_OPTION(r, fusion.method,
+                     (std::vector<std::pair<std::string, FusionMethod>>{
+                         {"pose_graph", FusionMethod::kPoseGraph},
+                         {"paper", FusionMethod::kPaperScale}}),
+                     "Fusion method: robust Sim(3) pose graph, or seed 000's eq. 3 scale");
+  GEOLOC_ENUM_OPTION(r, fusion.vo_edge_model,
+                     (std::vector<std::pair<std::string, VoEdgeModel>>{
+                         {"sim3", VoEdgeModel::kSim3},
+                         {"se3_segment_scale", VoEdgeModel::kSe3SegmentScale}}),
+                     "VO edges: per-keyframe log-scale random walk, or one scale per segment");
+  GEOLOC_ENUM_OPTION(r, fusion.robust_loss,
+                     (std::vector<std::pair<std::string, RobustLoss>>{
+                         {"none", RobustLoss::kNone},
+                         {"huber", RobustLoss::kHuber},
+                         {"cauchy", RobustLoss::kCauchy}}),
+                     "Robust loss on fix / GNSS priors");
+  GEOLOC_OPTION(r, fusion.robust_loss_scale, "Robust loss scale, sigmas");
+  GEOLOC_OPTION(r, fusion.outlier_gate_sigma,
+                "Fixes with a larger whitened residual (or Mahalanobis distance) are not used");
+  GEOLOC_OPTION(r, fusion.vo_rotation_sigma_deg_per_sqrt_100m, "VO rotation noise");
+  GEOLOC_OPTION(r, fusion.vo_rotation_sigma_floor_deg, "VO rotation noise floor per edge");
+  GEOLOC_OPTION(r, fusion.vo_translation_sigma_fraction, "VO translation noise, of step length");
+  GEOLOC_OPTION(r, fusion.vo_translation_sigma_floor_m, "VO translation noise floor per edge");
+  GEOLOC_OPTION(r, fusion.scale_walk_sigma_per_sqrt_100m, "Log-scale random walk (sim3 edges)");
+  GEOLOC_OPTION(r, fusion.min_fixes_to_initialize, "Fixes needed to initialise a VO segment");
+  GEOLOC_OPTION(r, fusion.init_inlier_threshold_m, "Robust Umeyama inlier threshold");
+  GEOLOC_OPTION(r, fusion.init_min_spread_m, "RMS spread of the fixes along the track");
+  GEOLOC_OPTION(r, fusion.init_min_lateral_spread_m,
+                "Below: collinear fixes, needing fix rotations or attitude");
+  GEOLOC_OPTION(r, fusion.init_ransac_iterations, "Initialisation RANSAC iterations");
+  GEOLOC_OPTION(r, fusion.sliding_window_keyframes,
+                "Per-keyframe solve over the newest keyframes");
+  GEOLOC_OPTION(r, fusion.window_max_iterations, "Solver iterations per window solve");
+  GEOLOC_OPTION(r, fusion.max_window_extension, "Window reaches back to the last fix (bounded)");
+  GEOLOC_OPTION(r, fusion.full_max_iterations, "Solver iterations of a full optimization");
+  GEOLOC_OPTION(r, fusion.full_optimization_min_interval,
+                "Full optimizations at least this many keyframes apart");
+  GEOLOC_OPTION(r, fusion.full_optimization_interval_fraction,
+                "... and this fraction of the keyframes so far");
+  GEOLOC_OPTION(r, fusion.full_optimization_lag_keyframes,
+                "An unsolved snapshot is solved by the keyframe this many later");
+  GEOLOC_OPTION(r, fusion.full_max_keyframes,
+                "Full optimization covers the newest N keyframes; 0 = all");
+  GEOLOC_OPTION(r, fusion.changed_pose_threshold_m, "Corrections reported beyond this move");
+  GEOLOC_OPTION(r, fusion.changed_pose_threshold_deg, "... or this rotation");
+  GEOLOC_OPTION(r, fusion.use_gnss, "GNSS as absolute priors (robust loss)");
+  GEOLOC_OPTION(r, fusion.initialize_from_gnss, "GNSS may initialise a segment without fixes");
+  GEOLOC_OPTION(r, fusion.use_attitude, "IMU tilt (and yaw if given) priors");
+  GEOLOC_OPTION(r, fusion.gnss_full_optimization_interval,
+                "New GNSS priors that request a full optimization");
+  GEOLOC_OPTION(r, fusion.bridge_max_speed_mps, "VO reset bridge: largest speed across a reset");
+  GEOLOC_OPTION(r, fusion.bridge_rotation_sigma_deg, "VO reset bridge: rotation sigma");
+  GEOLOC_OPTION(r, fusion.localized_max_time_from_fix_s,
+                "LOCALIZED needs an absolute constraint within this time");
+  GEOLOC_OPTION(r, fusion.localized_max_sigma_m, "... and a horizontal sigma below this");
+  GEOLOC_OPTION(r, fusion.paper.r_in, "paper method: scale chosen when sigma/mean <= r_in");
+  GEOLOC_OPTION(r, fusion.paper.r_out, "paper method: scale reset when sigma/mean >= r_out");
+  GEOLOC_OPTION(r, fusion.paper.sigma_s, "paper method: eq. (1) noise of d_s, VO units");
+  GEOLOC_OPTION(r, fusion.paper.sigma_g_m, "paper method: eq. (1) noise of d_g, metres");
+  GEOLOC_OPTION(r, fusion.paper.min_pair_distance_m,
+                "paper method: a new fix pairs with the previous one this far away");
+  GEOLOC_OPTION(r, fusion.paper.edge_sigma, "paper method: eq. (5) edge sigma");
+
+  r.Group("Ortho registration (engine/localization/ortho_registrar_options.h)");
+  r.Add("ortho.enabled", [](ServerOptions& o) -> auto& { return o.enable_ortho; },
+        "Orthophoto registration of JPEG keyframes", "--ortho-enabled,!--no-ortho");
+  GEOLOC_ENUM_OPTION(r, ortho.features.detector,
+                     (std::vector<std::pair<std::string, FeatureDetector>>{
+                         {"SIFT", FeatureDetector::kSift},
+                         {"AKAZE", FeatureDetector::kAkaze},
+                         {"ORB", FeatureDetector::kOrb}}),
+                     "Keyframe feature detector");
+  GEOLOC_OPTION(r, ortho.features.max_features, "Keyframe features (strongest); 0 = no limit");
+  GEOLOC_OPTION(r, ortho.features.affine_tilts, "ASIFT tilts; 0 = off");
+  GEOLOC_OPTION(r, ortho.features.sift_contrast_threshold, "SIFT contrast threshold");
+  GEOLOC_OPTION(r, ortho.features.akaze_threshold, "AKAZE detector threshold");
+  GEOLOC_OPTION(r, ortho.features.orb_fast_threshold, "ORB FAST threshold");
+  GEOLOC_OPTION(r, ortho.root_sift, "RootSIFT descriptors");
+  GEOLOC_OPTION(r, ortho.tile_max_features, "Map-side extraction when no features are stored");
+  GEOLOC_OPTION(r, ortho.matching.ratio, "Lowe ratio; 1 = off");
+  GEOLOC_OPTION(r, ortho.matching.mutual, "Keep only mutual nearest neighbours");
+  GEOLOC_OPTION(r, ortho.matching.flann_min_train, "KD-tree from this many train rows");
+  GEOLOC_OPTION(r, ortho.matching.flann_trees, "FLANN trees");
+  GEOLOC_OPTION(r, ortho.matching.flann_checks, "FLANN checks");
+  GEOLOC_OPTION(r, ortho.matching.seed, "Seed of the KD-tree construction");
+  GEOLOC_ENUM_OPTION(r, ortho.model,
+                     (std::vector<std::pair<std::string, OrthoModel>>{
+                         {"homography", OrthoModel::kHomography},
+                         {"affine", OrthoModel::kAffine}}),
+                     "Image-to-ortho model");
+  GEOLOC_ENUM_OPTION(r, ortho.usac_method,
+                     (std::vector<std::pair<std::string, int>>{{"magsac", cv::USAC_MAGSAC},
+                                                               {"default", cv::USAC_DEFAULT},
+                                                               {"accurate", cv::USAC_ACCURATE},
+                                                               {"prosac", cv::USAC_PROSAC},
+                                                               {"parallel", cv::USAC_PARALLEL},
+                                                               {"fast", cv::USAC_FAST},
+                                                               {"ransac", cv::RANSAC}}),
+                     "Robust estimator (OpenCV USAC)");
+  GEOLOC_OPTION(r, ortho.ransac_threshold_px, "Inlier threshold, keyframe pixels");
+  GEOLOC_OPTION(r, ortho.ransac_max_iterations, "Robust estimator iterations");
+  GEOLOC_OPTION(r, ortho.ransac_confidence, "Robust estimator confidence");
+  GEOLOC_OPTION(r, ortho.min_inliers, "Inlier floor below which no count is evidence");
+  GEOLOC_OPTION(r, ortho.max_log_nfa, "Accept when log10 NFA of the inlier set is below this");
+  GEOLOC_OPTION(r, ortho.min_inlier_ratio, "Least inlier ratio");
+  GEOLOC_OPTION(r, ortho.min_edge_correlation, "Edge-correlation check (unguided)");
+  GEOLOC_OPTION(r, ortho.max_anisotropy, "Largest singular value ratio of the image->ground map");
+  GEOLOC_OPTION(r, ortho.max_scale_error, "Footprint scale vs expectation (altitude known)");
+  GEOLOC_OPTION(r, ortho.search_sigma_factor, "Search radius, prior sigmas");
+  GEOLOC_OPTION(r, ortho.min_search_radius_m, "Search radius floor");
+  GEOLOC_OPTION(r, ortho.max_search_radius_m, "Search radius ceiling");
+  GEOLOC_OPTION(r, ortho.default_footprint_radius_m, "Footprint radius without altitude");
+  GEOLOC_OPTION(r, ortho.max_footprint_radius_m, "Largest footprint radius");
+  GEOLOC_OPTION(r, ortho.matching_gsd_ratio, "Keyframe resampled to this times the ortho GSD");
+  GEOLOC_OPTION(r, ortho.rectify_with_attitude, "Rectify onto the ground by the attitude prior");
+  GEOLOC_OPTION(r, ortho.rectify_north_up, "Rectified view north-up (false: image axes)");
+  GEOLOC_OPTION(r, ortho.min_view_px, "Working resolution: least footprint span, pixels");
+  GEOLOC_OPTION(r, ortho.max_ortho_upsample, "Working resolution: largest ortho upsampling");
+  GEOLOC_OPTION(r, ortho.upsampled_max_features, "Features of an upsampled ortho crop");
+  GEOLOC_OPTION(r, ortho.max_guided_yaw_sigma_deg,
+                "Heading sigma above which the prior's yaw is not trusted for guided matching");
+  GEOLOC_OPTION(r, ortho.guided_matching, "Match guided by the prior");
+  GEOLOC_OPTION(r, ortho.guided_min_radius_m, "Guided matching radius floor");
+  GEOLOC_OPTION(r, ortho.guided_ratio, "Lowe ratio among the guided candidates");
+  GEOLOC_OPTION(r, ortho.recentre_radius_m, "Guided radius beyond which a voted shift recentres");
+  GEOLOC_OPTION(r, ortho.min_inliers_guided, "Inlier floor of guided registrations");
+  GEOLOC_OPTION(r, ortho.edge_check_guided, "Edge-correlation check on guided ones too");
+  GEOLOC_OPTION(r, ortho.max_attitude_deviation_deg, "Largest deviation from the attitude prior");
+  GEOLOC_OPTION(r, ortho.use_attitude_prior_in_pose, "PnP with the attitude prior as a soft term");
+  GEOLOC_OPTION(r, ortho.scale_search_agl_m, "AGL hypotheses tried without altitude, metres");
+  GEOLOC_OPTION(r, ortho.filter_roads, "Drop keypoints on roads (needs a semantic layer)");
+  GEOLOC_OPTION(r, ortho.filter_buildings, "Drop keypoints on buildings (needs a semantic layer)");
+  GEOLOC_OPTION(r, ortho.filter_vehicles, "Drop keypoints inside detection boxes");
+  GEOLOC_OPTION(r, ortho.vehicle_margin_px, "Growth of the detection boxes, pixels");
+  GEOLOC_OPTION(r, ortho.exclude_vehicles_from_pose, "PnP skips inliers inside detection boxes");
+  GEOLOC_OPTION(r, ortho.min_pose_points, "... unless fewer than this would remain");
+  GEOLOC_OPTION(r, ortho.max_tiles, "Nearest tiles kept per registration");
+  GEOLOC_OPTION(r, ortho.max_reference_features, "Map features kept per registration");
+  GEOLOC_OPTION(r, ortho.cache_tiles, "Decoded tiles kept in the LRU cache");
+  GEOLOC_OPTION(r, ortho.flat_ground_up_m, "Ground height without DEM and without AGL (ENU up)");
+  GEOLOC_OPTION(r, ortho.min_reprojection_sigma_px, "Floor of the covariance's pixel sigma");
+  GEOLOC_OPTION(r, ortho.ortho_georeference_sigma_m,
+                "Ortho georeference accuracy added to the covariance, metres");
+  GEOLOC_OPTION(r, ortho.ortho_gsd_sigma_fraction, "Fraction of the ortho GSD added likewise");
+  GEOLOC_OPTION(r, ortho.rng_seed, "Seed of every random choice of the registrar");
+  return r.Take();
+}
+
+#undef GEOLOC_OPTION
+#undef GEOLOC_ENUM_OPTION
+
+const ServerOption* FindOption(const std::string& key) {
+  static const auto* index = [] {
+    auto* m = new std::map<std::string, const ServerOption*>;
+    for (const ServerOption& o : ServerOptionList()) (*m)[o.key] = &o;
+    return m;
+  }();
+  auto it = index->find(key);
+  return it == index->end() ? nullptr : it->second;
+}
+
+// Flattens a YAML mapping into dotted keys; sequences become comma-separated text.
+absl::Status Flatten(const YAML::Node& node, const std::string& prefix,
+                     std::vector<std::pair<std::string, std::string>>* out) {
+  for (const auto& item : node) {
+    const std::string key = prefix + item.first.as<std::string>();
+    const YAML::Node& value = item.second;
+    if (value.IsMap()) {
+      GEOLOC_RETURN_IF_ERROR(Flatten(value, key + ".", out));
+    } else if (value.IsSequence()) {
+      std::vector<std::string> parts;
+      for (const auto& element : value) {
+        if (!element.IsScalar()) {
+          return absl::InvalidArgumentError(absl::StrCat("'", key, "' holds a nested list"));
+        }
+        parts.push_back(element.as<std::string>());
+      }
+      out->emplace_back(key, absl::StrJoin(parts, ","));
+    } else if (value.IsNull()) {
+      out->emplace_back(key, "");
+    } else {
+      out->emplace_back(key, value.as<std::string>());
+    }
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+const std::vector<ServerOption>& ServerOptionList() {
+  static const auto* list = new std::vector<ServerOption>(BuildOptionList());
+  return *list;
+}
+
+absl::Status SetServerOption(const std::string& key, const std::string& text,
+                             ServerOptions* options) {
+  const ServerOption* option = FindOption(key);
+  if (option == nullptr) return absl::InvalidArgumentError(absl::StrCat("unknown key '", key, "'"));
+  return option->set(text, options);
+}
 
 absl::Status ServerOptions::Validate() const {
   if (map_path.empty()) return absl::InvalidArgumentError("--map is required");
@@ -33,6 +465,11 @@ absl::Status ServerOptions::Validate() const {
   if (!(shutdown_deadline_s >= 0 && shutdown_deadline_s <= 3600)) {
     return absl::InvalidArgumentError("shutdown_deadline_s must be in [0, 3600]");
   }
+  if (log.level != "debug" && log.level != "info" && log.level != "warning" &&
+      log.level != "error") {
+    return absl::InvalidArgumentError(
+        absl::StrCat("log.level '", log.level, "' is not debug, info, warning or error"));
+  }
   if (absl::Status s = ortho.Validate(); !s.ok()) {
     return absl::InvalidArgumentError(absl::StrCat("ortho: ", s.message()));
   }
@@ -43,161 +480,127 @@ absl::Status ServerOptions::Validate() const {
 }
 
 std::string ServerOptions::ToString() const {
-  return absl::StrFormat(
-      "  map: %s\n  listen: %s\n  worker_threads: %d\n  max_queued_tasks: %d\n"
-      "  max_inflight_keyframes: %d\n  max_sessions: %d\n  max_message_mib: %.2f\n"
-      "  store_images: %s\n  reflection: %s\n  shutdown_deadline_s: %.1f\n"
-      "  fusion_method: %s\n  ortho: %s\n",
-      map_path, listen, worker_threads, max_queued_tasks, max_inflight_keyframes, max_sessions,
-      max_message_bytes / double(1 << 20), store_images ? "true" : "false",
-      enable_reflection ? "true" : "false", shutdown_deadline_s,
-      fusion.method == FusionMethod::kPaperScale ? "paper" : "pose_graph",
-      enable_ortho ? "on" : "off");
-}
-
-namespace {
-
-// Setters shared by YAML keys and flags, keyed by the YAML name.
-using Setter = std::function<absl::Status(const std::string&, ServerOptions*)>;
-
-absl::Status ParseInt(const std::string& key, const std::string& v, int* out) {
-  if (!absl::SimpleAtoi(v, out)) {
-    return absl::InvalidArgumentError(absl::StrCat(key, ": '", v, "' is not an integer"));
+  std::string out;
+  for (const ServerOption& o : ServerOptionList()) {
+    absl::StrAppend(&out, "  ", o.key, ": ", o.get(*this), "\n");
   }
-  return absl::OkStatus();
+  return out;
 }
-absl::Status ParseDouble(const std::string& key, const std::string& v, double* out) {
-  if (!absl::SimpleAtod(v, out)) {
-    return absl::InvalidArgumentError(absl::StrCat(key, ": '", v, "' is not a number"));
-  }
-  return absl::OkStatus();
-}
-absl::Status ParseBool(const std::string& key, const std::string& v, bool* out) {
-  if (!absl::SimpleAtob(v, out)) {
-    return absl::InvalidArgumentError(absl::StrCat(key, ": '", v, "' is not true/false"));
-  }
-  return absl::OkStatus();
-}
-
-const std::map<std::string, Setter>& Setters() {
-  static const auto* setters = new std::map<std::string, Setter>{
-      {"map", [](const std::string& v, ServerOptions* o) { o->map_path = v; return absl::OkStatus(); }},
-      {"listen", [](const std::string& v, ServerOptions* o) { o->listen = v; return absl::OkStatus(); }},
-      {"port_file", [](const std::string& v, ServerOptions* o) { o->port_file = v; return absl::OkStatus(); }},
-      {"worker_threads", [](const std::string& v, ServerOptions* o) { return ParseInt("worker_threads", v, &o->worker_threads); }},
-      {"max_queued_tasks", [](const std::string& v, ServerOptions* o) { return ParseInt("max_queued_tasks", v, &o->max_queued_tasks); }},
-      {"max_inflight_keyframes", [](const std::string& v, ServerOptions* o) { return ParseInt("max_inflight_keyframes", v, &o->max_inflight_keyframes); }},
-      {"max_sessions", [](const std::string& v, ServerOptions* o) { return ParseInt("max_sessions", v, &o->max_sessions); }},
-      {"max_message_mib", [](const std::string& v, ServerOptions* o) {
-         double mib = 0;
-         GEOLOC_RETURN_IF_ERROR(ParseDouble("max_message_mib", v, &mib));
-         if (!(mib > 0 && mib <= 1024)) return absl::InvalidArgumentError("max_message_mib must be in (0, 1024]");
-         o->max_message_bytes = static_cast<size_t>(mib * (1 << 20));
-         return absl::OkStatus();
-       }},
-      {"store_images", [](const std::string& v, ServerOptions* o) { return ParseBool("store_images", v, &o->store_images); }},
-      {"reflection", [](const std::string& v, ServerOptions* o) { return ParseBool("reflection", v, &o->enable_reflection); }},
-      {"shutdown_deadline_s", [](const std::string& v, ServerOptions* o) { return ParseDouble("shutdown_deadline_s", v, &o->shutdown_deadline_s); }},
-      {"ortho", [](const std::string& v, ServerOptions* o) { return ParseBool("ortho", v, &o->enable_ortho); }},
-      {"fusion_method", [](const std::string& v, ServerOptions* o) {
-         if (v == "pose_graph") {
-           o->fusion.method = FusionMethod::kPoseGraph;
-         } else if (v == "paper") {
-           o->fusion.method = FusionMethod::kPaperScale;
-         } else {
-           return absl::InvalidArgumentError(absl::StrCat("fusion_method: '", v, "' is not pose_graph or paper"));
-         }
-         return absl::OkStatus();
-       }},
-  };
-  return *setters;
-}
-
-// Flag name -> YAML key; flags without a value are booleans.
-const std::map<std::string, std::string>& FlagKeys() {
-  static const auto* keys = new std::map<std::string, std::string>{
-      {"--map", "map"}, {"--listen", "listen"}, {"--port-file", "port_file"},
-      {"--threads", "worker_threads"}, {"--max-queued", "max_queued_tasks"},
-      {"--max-inflight", "max_inflight_keyframes"}, {"--max-sessions", "max_sessions"},
-      {"--max-message-mib", "max_message_mib"}, {"--store-images", "store_images"},
-      {"--reflection", "reflection"}, {"--shutdown-deadline-s", "shutdown_deadline_s"},
-      {"--fusion-method", "fusion_method"}, {"--no-ortho", "ortho"}};
-  return *keys;
-}
-
-}  // namespace
 
 absl::Status LoadServerOptionsYaml(const std::string& path, ServerOptions* options) {
   YAML::Node root;
   try {
     root = YAML::LoadFile(path);
+  } catch (const YAML::BadFile&) {
+    return absl::NotFoundError(absl::StrCat("config ", path, ": cannot open the file"));
   } catch (const YAML::Exception& e) {
     return absl::InvalidArgumentError(absl::StrCat("config ", path, ": ", e.what()));
   }
   if (root.IsNull()) return absl::OkStatus();
-  if (!root.IsMap()) return absl::InvalidArgumentError(absl::StrCat("config ", path, ": not a mapping"));
-  for (const auto& item : root) {
-    const std::string key = item.first.as<std::string>();
-    auto it = Setters().find(key);
-    if (it == Setters().end()) {
-      return absl::InvalidArgumentError(absl::StrCat("config ", path, ": unknown key '", key, "'"));
-    }
-    if (!item.second.IsScalar()) {
-      return absl::InvalidArgumentError(absl::StrCat("config ", path, ": '", key, "' is not a scalar"));
-    }
-    if (absl::Status s = it->second(item.second.as<std::string>(), options); !s.ok()) {
+  if (!root.IsMap()) {
+    return absl::InvalidArgumentError(absl::StrCat("config ", path, ": not a mapping"));
+  }
+  std::vector<std::pair<std::string, std::string>> items;
+  absl::Status flat;
+  try {
+    flat = Flatten(root, "", &items);
+  } catch (const YAML::Exception& e) {
+    flat = absl::InvalidArgumentError(e.what());
+  }
+  if (!flat.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("config ", path, ": ", flat.message()));
+  }
+  for (const auto& [key, text] : items) {
+    if (absl::Status s = SetServerOption(key, text, options); !s.ok()) {
       return absl::InvalidArgumentError(absl::StrCat("config ", path, ": ", s.message()));
     }
   }
   return absl::OkStatus();
 }
 
-absl::StatusOr<ServerOptions> ParseServerArgs(const std::vector<std::string>& args, bool* help) {
-  *help = false;
-  ServerOptions options;
-  // The config file first, so that flags override it wherever they appear.
-  for (size_t i = 0; i < args.size(); ++i) {
-    if (args[i] == "--config") {
-      if (i + 1 >= args.size()) return absl::InvalidArgumentError("--config needs a file");
-      GEOLOC_RETURN_IF_ERROR(LoadServerOptionsYaml(args[i + 1], &options));
+std::string ServerOptionsYaml(const ServerOptions& options) {
+  std::string out;
+  std::vector<std::string> open;  // sections currently open, outermost first
+  for (const ServerOption& o : ServerOptionList()) {
+    std::vector<std::string> path = absl::StrSplit(o.key, '.');
+    const std::string leaf = path.back();
+    path.pop_back();
+    size_t common = 0;
+    while (common < open.size() && common < path.size() && open[common] == path[common]) {
+      ++common;
     }
+    open.resize(common);
+    for (size_t i = common; i < path.size(); ++i) {
+      absl::StrAppend(&out, i == 0 ? "\n" : "", std::string(2 * i, ' '), path[i], ":\n");
+      open.push_back(path[i]);
+    }
+    const std::string indent(2 * path.size(), ' ');
+    absl::StrAppend(&out, indent, "# ", o.help, "\n", indent, leaf, ": ", o.get(options), "\n");
   }
-  for (size_t i = 0; i < args.size(); ++i) {
-    const std::string& flag = args[i];
-    if (flag == "--help" || flag == "-h") {
-      *help = true;
-      return options;
-    }
-    if (flag == "--config") {
-      ++i;
-      continue;
-    }
-    auto it = FlagKeys().find(flag);
-    if (it == FlagKeys().end()) {
-      return absl::InvalidArgumentError(absl::StrCat("unknown argument '", flag, "'"));
-    }
-    const bool is_bool =
-        it->second == "store_images" || it->second == "reflection" || it->second == "ortho";
-    std::string value = it->second == "ortho" ? "false" : "true";  // --no-ortho
-    if (!is_bool) {
-      if (i + 1 >= args.size()) return absl::InvalidArgumentError(absl::StrCat(flag, " needs a value"));
-      value = args[++i];
-    }
-    GEOLOC_RETURN_IF_ERROR(Setters().at(it->second)(value, &options));
-  }
-  GEOLOC_RETURN_IF_ERROR(options.Validate());
-  return options;
+  return out;
 }
 
-std::string ServerUsage() {
-  return "usage: geoloc-server --map MAP.sqlite [--listen 127.0.0.1:50051] [--config FILE.yaml]\n"
-         "         [--threads N] [--max-queued N] [--max-inflight N] [--max-sessions N]\n"
-         "         [--max-message-mib N] [--store-images] [--reflection] [--port-file PATH]\n"
-         "         [--shutdown-deadline-s S] [--fusion-method pose_graph|paper] [--no-ortho]\n"
-         "Serves the geoloc.v1 Localization and MapService APIs plus grpc.health.v1 over the map.\n"
-         "YAML keys: map, listen, port_file, worker_threads, max_queued_tasks,\n"
-         "  max_inflight_keyframes, max_sessions, max_message_mib, store_images, reflection,\n"
-         "  shutdown_deadline_s, fusion_method, ortho (true/false). Flags override the file.\n";
+std::optional<int> ParseServerCommandLine(const std::vector<std::string>& args,
+                                          ServerOptions* options, std::ostream& out,
+                                          std::ostream& err) {
+  CLI::App app{"Serves the geoloc.v1 Localization and MapService APIs plus grpc.health.v1 over "
+               "one map. Every option is also a key of the --config YAML file (see "
+               "deploy/server.example.yaml or --dump-config); flags win over the file.",
+               kProgram};
+  std::string config_path;
+  bool dump_config = false;
+  app.add_option("--config", config_path, "YAML file applied before the flags");
+  app.add_flag("--dump-config", dump_config,
+               "Print the effective configuration as YAML (every key) and exit");
+  const ServerOptions defaults;
+  const std::vector<ServerOption>& list = ServerOptionList();
+  // Flags are read as text and parsed by the same setters as the YAML file.
+  std::vector<std::string> texts(list.size());
+  std::unique_ptr<bool[]> bools(new bool[list.size()]());
+  std::vector<CLI::Option*> flags(list.size());
+  for (size_t i = 0; i < list.size(); ++i) {
+    const ServerOption& o = list[i];
+    const std::string help =
+        absl::StrCat(o.help, " [YAML ", o.key, ", default ", o.get(defaults), "]");
+    if (o.is_bool) {
+      flags[i] = app.add_flag(o.flags, bools[i], help);
+    } else {
+      flags[i] = app.add_option(o.flags, texts[i], help)->type_name(o.type_name);
+    }
+    flags[i]->group(o.group);
+  }
+  cli::AddVersionFlags(app);
+  if (std::optional<int> code = cli::Parse(app, args, out, err)) return code;
+
+  ServerOptions parsed;
+  if (!config_path.empty()) {
+    if (absl::Status s = LoadServerOptionsYaml(config_path, &parsed); !s.ok()) {
+      return cli::Fail(err, kProgram, s);
+    }
+  }
+  for (size_t i = 0; i < list.size(); ++i) {
+    if (flags[i]->count() == 0) continue;
+    const std::string text = list[i].is_bool ? (bools[i] ? "true" : "false") : texts[i];
+    if (absl::Status s = list[i].set(text, &parsed); !s.ok()) {
+      return cli::UsageError(err, kProgram,
+                             absl::StrCat(flags[i]->get_name(), ": ", s.message()));
+    }
+  }
+  if (dump_config) {
+    // The map may be left out here: the dump is a template to fill in.
+    ServerOptions check = parsed;
+    if (check.map_path.empty()) check.map_path = "MAP.sqlite";
+    if (absl::Status s = check.Validate(); !s.ok()) {
+      return cli::UsageError(err, kProgram, s.message());
+    }
+    out << ServerOptionsYaml(parsed);
+    return cli::kExitOk;
+  }
+  if (absl::Status s = parsed.Validate(); !s.ok()) {
+    return cli::UsageError(err, kProgram, s.message());
+  }
+  *options = std::move(parsed);
+  return std::nullopt;
 }
 
 }  // namespace geoloc

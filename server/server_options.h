@@ -1,15 +1,21 @@
 // Everything geoloc-server can be told: command-line flags, optionally on top of a YAML file
-// (flags win). Printed at start so an operator sees the effective configuration.
+// (flags win). Each option is registered once (ServerOptionList, in the way of COLMAP's
+// OptionManager): its YAML key, its flag, its help and how to read and write it; the YAML loader,
+// the command line, the start-up banner and the example config (deploy/server.example.yaml, from
+// --dump-config) all come from that one list, so they cannot disagree.
 #pragma once
 
 #include <cstddef>
+#include <functional>
+#include <optional>
+#include <ostream>
 #include <string>
 #include <vector>
 
 #include "absl/status/status.h"
-#include "absl/status/statusor.h"
-#include "common/fusion/fusion_options.h"
-#include "common/localization/ortho_registrar_options.h"
+#include "common/util/logging.h"
+#include "engine/fusion/fusion_options.h"
+#include "engine/localization/ortho_registrar_options.h"
 
 namespace geoloc {
 
@@ -25,27 +31,55 @@ struct ServerOptions {
   bool store_images = false;               // keep keyframe JPEGs if the client asks for it
   bool enable_reflection = false;          // gRPC server reflection
   double shutdown_deadline_s = 10;         // drain time on SIGINT/SIGTERM
-  FusionOptions fusion;                    // per-session fusion; YAML/flag `fusion_method`
+  LogOptions log;                          // YAML log.level / log.json
+  FusionOptions fusion;                    // per-session fusion; YAML fusion.*
   bool enable_ortho = true;                // orthophoto registration of JPEG keyframes
-  OrthoRegistrarOptions ortho;             // its parameters (defaults as measured)
+  OrthoRegistrarOptions ortho;             // its parameters (defaults as measured); ortho.*
 
   // OK when every value is in range; INVALID_ARGUMENT naming the first bad one.
   absl::Status Validate() const;
-  // One "key: value" line per option, for the start-up banner.
+  // One "  key: value" line per registered option, for the start-up banner.
   std::string ToString() const;
 };
 
-// Reads a YAML mapping with keys named as the fields above (e.g. `worker_threads: 4`,
-// `max_message_mib: 16`) into `options`. INVALID_ARGUMENT on unknown keys or bad values.
+// One option: YAML key (dotted for sections: "ortho.min_inliers" is `min_inliers:` under
+// `ortho:`), CLI11 flag names, help, and its value as text in a ServerOptions.
+struct ServerOption {
+  std::string key;
+  std::string flags;  // e.g. "--threads,--worker-threads"; bool options: "--x,!--no-x" allowed
+  std::string help;
+  std::string group;  // section of --help
+  bool is_bool = false;
+  std::string type_name;  // for --help: INT, NUMBER, TEXT, LIST or the names of an enum
+  // Parses `text` (a YAML scalar, or comma-separated numbers for lists) into the option;
+  // INVALID_ARGUMENT "key: 'text' is not ..." otherwise.
+  std::function<absl::Status(const std::string& text, ServerOptions* options)> set;
+  // The value as YAML text (scalar or flow sequence) that `set` reads back unchanged.
+  std::function<std::string(const ServerOptions& options)> get;
+};
+
+// Every option, in the order of the example config.
+const std::vector<ServerOption>& ServerOptionList();
+
+// Sets the option with YAML key `key` from `text`. INVALID_ARGUMENT for an unknown key or value.
+absl::Status SetServerOption(const std::string& key, const std::string& text,
+                             ServerOptions* options);
+
+// Reads a YAML mapping (sections nested, e.g. `ortho: {min_inliers: 20}`) into `options`.
+// NOT_FOUND / INVALID_ARGUMENT naming the file for an unreadable file, unknown keys or bad
+// values; keys not in the file keep their value.
 absl::Status LoadServerOptionsYaml(const std::string& path, ServerOptions* options);
 
-// Parses argv: --map PATH --listen ADDR [--config FILE.yaml] [--threads N] [--max-queued N]
-// [--max-inflight N] [--max-sessions N] [--max-message-mib N] [--store-images] [--reflection]
-// [--port-file PATH] [--shutdown-deadline-s S]. A --config file is applied first, then flags.
-// INVALID_ARGUMENT with a message for the user; `*help` set when --help was given.
-absl::StatusOr<ServerOptions> ParseServerArgs(const std::vector<std::string>& args, bool* help);
+// YAML with every option and its value in `options`, each under its help as a comment.
+std::string ServerOptionsYaml(const ServerOptions& options);
 
-// Usage text for --help and errors.
-std::string ServerUsage();
+// The command line: --config FILE.yaml is applied first, then every flag given, then Validate.
+// nullopt: `*options` is ready. Otherwise the exit code to return: 0 after --help, --version or
+// --dump-config (printed on `out`); 2 for a usage error (bad flag or value, invalid options);
+// 1 when the config file cannot be read or holds bad keys or values. Messages on `err`, prefixed
+// "geoloc-server: ".
+std::optional<int> ParseServerCommandLine(const std::vector<std::string>& args,
+                                          ServerOptions* options, std::ostream& out,
+                                          std::ostream& err);
 
 }  // namespace geoloc

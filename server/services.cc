@@ -5,9 +5,11 @@
 #include <cmath>
 
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
+#include "common/util/logging.h"
+#include "server/engine_adapter.h"
 #include "server/fly_reactor.h"
 #include "server/grpc_status.h"
-#include "server/ortho_adapter.h"
 #include "server/validation.h"
 
 namespace geoloc {
@@ -22,6 +24,8 @@ grpc::ServerUnaryReactor* RunUnary(grpc::CallbackServerContext* context, ThreadP
   if (!pool->TrySubmit([reactor, work = std::move(work)]() mutable {
         reactor->Finish(ToGrpcStatus(work()));
       })) {
+    LOG(WARNING) << "refused a unary request from " << context->peer()
+                 << ": server work queue is full (RESOURCE_EXHAUSTED)";
     reactor->Finish(grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
                                  "server work queue is full; retry later"));
   }
@@ -72,20 +76,27 @@ absl::StatusOr<v1::LocalizeFrameResponse> LocalizeSingleFrame(const MapContext& 
     return absl::NotFoundError(absl::StrCat("map has no reference data ", where));
   }
   v1::LocalizeFrameResponse response;
-  const std::optional<OrthoPrior> prior = SearchPrior(map, r);
-  if (map.ortho && prior) {
-    auto registration = map.ortho->RegisterEncoded(r.jpeg(), ToCameraModel(r.camera()), *prior, {});
-    if (!registration.ok()) return registration.status();
-    if (registration->success) {
-      *response.mutable_pose() = RegistrationToWirePose(map, *registration);
-      response.set_inliers(registration->pose_inliers);
-      return response;
-    }
-    response.mutable_pose()->set_reason(absl::StrCat("ortho: ", registration->reason));
+  engine::KeyframeInput input;
+  input.camera = ToCameraModel(r.camera());
+  SetRequestPriors(map, r, &input);
+  EnginesOutcome outcome = RunEngines(map, r.jpeg(), &input);
+  if (const EnginesOutcome::Found* best = BestFix(outcome)) {
+    *response.mutable_pose() = FixToWirePose(map, best->fix);
+    response.set_inliers(best->fix.inliers);
+    response.set_reference_id(best->fix.reference_id);
+    return response;
+  }
+  if (!outcome.first_error.ok()) return outcome.first_error;
+  for (const std::string& note : outcome.notes) {
+    GEOLOC_LOG_DEBUG << "LocalizeFrame: no fix from " << note;
+  }
+  if (outcome.engines_run > 0) {
+    response.mutable_pose()->set_reason(absl::StrJoin(outcome.notes, "; "));
   } else {
     response.mutable_pose()->set_reason(absl::StrCat(
         "reference data exists ", where, " but ",
-        prior ? "no engine for it is enabled" : "a single photo needs a prior to search around"));
+        input.position ? "no engine for it is enabled"
+                       : "a single photo needs a prior to search around"));
   }
   response.mutable_pose()->set_status(v1::POSE_STATUS_NOT_INITIALIZED);
   response.mutable_pose()->set_last_fix_source(v1::FIX_SOURCE_NONE);

@@ -2,13 +2,16 @@
 #include "server/session.h"
 
 #include <algorithm>
+#include <any>
 #include <chrono>
 #include <cmath>
 #include <random>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "server/ortho_adapter.h"
+#include "absl/strings/str_join.h"
+#include "common/util/logging.h"
+#include "server/engine_adapter.h"
 #include "server/pose_convert.h"
 #include "server/validation.h"
 
@@ -125,6 +128,7 @@ absl::StatusOr<v1::SessionAccepted> Session::Start(const v1::SessionStart& start
   }
   camera_ = start.camera();
   camera_model_ = ToCameraModel(camera_);
+  body_from_cam_ = BodyFromCam(start);
   store_images_ = options_.allow_store_images && start.store_images();
   accepted.set_session_id(record_.public_id);
   accepted.set_resume_token(record_.resume_token);
@@ -132,6 +136,9 @@ absl::StatusOr<v1::SessionAccepted> Session::Start(const v1::SessionStart& start
   auto info = BuildMapInfo(*map_);
   if (!info.ok()) return info.status();
   *accepted.mutable_map() = *info;
+  LOG(INFO) << "session start: drone \"" << record_.drone_id << "\" session " << record_.public_id
+            << (accepted.resumed() ? " resumed after seq " : " new, seq ") << record_.last_seq
+            << (body_from_cam_ ? ", camera mount given" : "");
   return accepted;
 }
 
@@ -168,7 +175,10 @@ std::vector<v1::FlightUpdate> Session::ProcessKeyframe(const v1::Keyframe& keyfr
 }
 
 v1::KeyframePose Session::EstimatePose(const v1::Keyframe& keyframe) {
-  auto fused = fusion_->AddKeyframe(ToKeyframeInput(*map_, keyframe));
+  const std::optional<engine::CameraAttitudePrior> attitude = SensorAttitude(keyframe);
+  KeyframeInput input = ToKeyframeInput(*map_, keyframe);
+  if (attitude) input.attitude = ToAttitudeObservation(*attitude);
+  auto fused = fusion_->AddKeyframe(input);
   if (!fused.ok()) {
     v1::KeyframePose pose;
     pose.set_seq(keyframe.seq());
@@ -177,49 +187,82 @@ v1::KeyframePose Session::EstimatePose(const v1::Keyframe& keyframe) {
     return pose;
   }
   std::string note;
-  const FusedPose answer = AddOrthoFix(keyframe, *fused, &note);
+  const FusedPose answer = AddEngineFixes(keyframe, *fused, attitude, &note);
   v1::KeyframePose pose = ToWirePose(*map_, answer);
+  if (pose.has_position()) {
+    last_position_ = GeodeticPoint{pose.position().latitude_deg(), pose.position().longitude_deg(),
+                                   pose.position().height_m()};
+  }
   if (!note.empty() && pose.status() != v1::POSE_STATUS_LOCALIZED) {
     pose.set_reason(pose.reason().empty() ? note : absl::StrCat(pose.reason(), "; ", note));
   }
   return pose;
 }
 
-FusedPose Session::AddOrthoFix(const v1::Keyframe& keyframe, const FusedPose& fused,
-                               std::string* note) {
-  if (!map_->ortho || !keyframe.has_jpeg()) return fused;
-  const std::optional<OrthoPrior> prior = SearchPrior(*map_, keyframe, fused);
-  if (!prior) {
-    *note = "ortho: no GNSS prior or fused pose to search around";
-    return fused;
+std::optional<engine::CameraAttitudePrior> Session::SensorAttitude(const v1::Keyframe& k) const {
+  // Where the wire's north and up are taken: the GNSS fix, else the latest answer (meridian
+  // convergence changes by ~1e-5 deg per metre, so the previous keyframe's place is plenty).
+  GeodeticPoint at = last_position_.value_or(map_->frame.origin());
+  if (k.has_gnss()) {
+    at = {k.gnss().position().latitude_deg(), k.gnss().position().longitude_deg(),
+          k.gnss().position().height_m()};
   }
-  auto registration = map_->ortho->RegisterEncoded(keyframe.jpeg(), camera_model_, *prior,
-                                                   ToDetectionBoxes(keyframe));
-  if (!registration.ok()) {
-    *note = absl::StrCat("ortho: ", registration.status().message());
-    return fused;
+  return SensorCameraAttitude(*map_, k.has_camera_attitude() ? &k.camera_attitude() : nullptr,
+                              k.has_attitude() ? &k.attitude() : nullptr, body_from_cam_, at);
+}
+
+FusedPose Session::AddEngineFixes(const v1::Keyframe& keyframe, const FusedPose& fused,
+                                  const std::optional<engine::CameraAttitudePrior>& attitude,
+                                  std::string* note) {
+  if (map_->engines.empty() || !keyframe.has_jpeg()) return fused;
+  engine::KeyframeInput input;
+  input.seq = keyframe.seq();
+  input.timestamp_s = keyframe.timestamp_s();
+  input.camera = camera_model_;
+  input.detections = ToDetectionBoxes(keyframe);
+  SetKeyframePriors(*map_, keyframe, fused, attitude, &input);
+  EnginesOutcome outcome = RunEngines(*map_, keyframe.jpeg(), &input);
+  std::vector<std::string> notes = std::move(outcome.notes);
+  const EnginesOutcome::Found* best = nullptr;
+  const OrthoRegistration* ortho = nullptr;  // of the best accepted ortho fix
+  double best_var = 0, ortho_var = 0;
+  for (const EnginesOutcome::Found& found : outcome.fixes) {
+    if (absl::Status s = fusion_->AddFix(ToFix(keyframe.seq(), found.fix)); !s.ok()) {
+      notes.push_back(absl::StrCat(found.engine->name(), " fix refused by fusion: ", s.message()));
+      continue;
+    }
+    const double var = found.fix.covariance(0, 0) + found.fix.covariance(1, 1);
+    if (best == nullptr || var < best_var) {
+      best = &found;
+      best_var = var;
+    }
+    const auto* registration = std::any_cast<OrthoRegistration>(&found.fix.detail);
+    if (registration != nullptr && (ortho == nullptr || var < ortho_var)) {
+      ortho = registration;
+      ortho_var = var;
+    }
   }
-  if (!registration->success) {
-    *note = absl::StrCat("ortho: ", registration->reason);
-    return fused;
+  for (const std::string& n : notes) {
+    GEOLOC_LOG_DEBUG << "session " << record_.public_id << " seq " << keyframe.seq()
+                     << ": no fix from " << n;
   }
-  if (absl::Status s = fusion_->AddFix(ToFix(keyframe.seq(), *registration)); !s.ok()) {
-    *note = absl::StrCat("ortho fix refused by fusion: ", s.message());
-    return fused;
-  }
-  GeolocateObjects(keyframe, *registration);
+  *note = absl::StrJoin(notes, "; ");
+  if (best == nullptr) return fused;
+  // Objects through one registration per keyframe, so a track is not counted twice.
+  if (ortho != nullptr) GeolocateObjects(keyframe, *ortho);
   auto refreshed = fusion_->RefreshPose(keyframe.seq());
   if (refreshed.ok() && refreshed->state != PoseState::kNotInitialized) return *refreshed;
   // Fusion cannot place the VO track yet, but this keyframe has an absolute pose of its own.
   FusedPose single = refreshed.ok() ? *refreshed : fused;
   single.state = PoseState::kLocalized;
-  single.enu_from_cam = registration->enu_from_cam;
-  single.position_covariance = registration->covariance.topLeftCorner<3, 3>();
+  single.enu_from_cam = best->fix.enu_from_cam;
+  single.position_covariance = best->fix.covariance.topLeftCorner<3, 3>();
   single.heading_sigma_deg =
-      std::sqrt(std::max(registration->covariance(5, 5), 0.0)) * 180.0 / M_PI;
-  single.last_fix_source = FixSource::kOrtho;
+      std::sqrt(std::max(best->fix.covariance(5, 5), 0.0)) * 180.0 / M_PI;
+  single.last_fix_source = ToFixSource(best->fix.source);
   single.fix_count = std::max<uint64_t>(single.fix_count, 1);
-  single.reason = absl::StrCat("this keyframe's ortho fix alone (fusion: ", single.reason, ")");
+  single.reason = absl::StrCat("this keyframe's ", best->engine->name(), " fix alone (fusion: ",
+                               single.reason, ")");
   return single;
 }
 
@@ -289,7 +332,12 @@ bool Session::NeedsOptimize() const { return fusion_->NeedsOptimize(); }
 
 std::vector<v1::FlightUpdate> Session::Optimize() {
   std::vector<v1::FlightUpdate> out;
+  const auto start = std::chrono::steady_clock::now();
   const std::vector<FusedPose> changed = fusion_->Optimize();
+  LOG(INFO) << absl::StrFormat(
+      "session %s: full optimization in %.1f ms, %d poses corrected", record_.public_id,
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count(),
+      changed.size());
   if (changed.empty()) return out;
   v1::FlightUpdate update;
   absl::Status logged = absl::OkStatus();
@@ -308,7 +356,12 @@ std::vector<v1::FlightUpdate> Session::Optimize() {
 
 absl::Status Session::End() {
   if (!started()) return absl::OkStatus();
-  return map_->db->EndSession(record_.id, NowUnixSeconds());
+  const absl::Status ended = map_->db->EndSession(record_.id, NowUnixSeconds());
+  LOG(INFO) << "session end: drone \"" << record_.drone_id << "\" session " << record_.public_id
+            << " last seq " << record_.last_seq
+            << (ended.ok() ? ""
+                           : absl::StrCat(", not marked ended in the store: ", ended.message()));
+  return ended;
 }
 
 }  // namespace geoloc

@@ -8,9 +8,11 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
-#include "common/fusion/session_fusion.h"
-#include "common/localization/object_geolocator.h"
-#include "common/localization/ortho_types.h"
+#include "common/geo/geodetic.h"
+#include "engine/core/engine.h"
+#include "engine/fusion/session_fusion.h"
+#include "engine/localization/object_geolocator.h"
+#include "engine/localization/ortho_types.h"
 #include "geoloc/v1/localization.pb.h"
 #include "server/map_context.h"
 
@@ -48,12 +50,19 @@ class Session {
   bool started() const { return record_.id != 0; }
   uint64_t last_seq() const { return record_.last_seq; }
   const std::string& public_id() const { return record_.public_id; }
+  const std::string& drone_id() const { return record_.drone_id; }
 
  private:
   v1::KeyframePose EstimatePose(const v1::Keyframe& keyframe);
-  // Registers the keyframe to the orthophoto around its prior and hands a fix to fusion; returns
-  // the fused pose refreshed with it, or `fused` and a note saying why there is no fix.
-  FusedPose AddOrthoFix(const v1::Keyframe& keyframe, const FusedPose& fused, std::string* note);
+  // The camera attitude the keyframe's sensors report (its CameraAttitude, else its body
+  // attitude through the session's camera mount), in the map's ENU frame; nullopt when neither.
+  std::optional<engine::CameraAttitudePrior> SensorAttitude(const v1::Keyframe& keyframe) const;
+  // Runs the map's engines that have data near the keyframe's priors and hands their fixes to
+  // fusion; returns the fused pose refreshed with them, or `fused` and a note saying why there
+  // is no fix.
+  FusedPose AddEngineFixes(const v1::Keyframe& keyframe, const FusedPose& fused,
+                           const std::optional<engine::CameraAttitudePrior>& attitude,
+                           std::string* note);
   // Geolocates the keyframe's detections through a successful registration; queues an
   // ObjectUpdate (and logs the object) for every track whose estimate moved beyond its sigma.
   void GeolocateObjects(const v1::Keyframe& keyframe, const OrthoRegistration& registration);
@@ -65,6 +74,8 @@ class Session {
   SessionRecord record_;
   v1::CameraIntrinsics camera_;
   CameraModel camera_model_;
+  std::optional<Eigen::Quaterniond> body_from_cam_;  // camera mount, when the client sent it
+  std::optional<GeodeticPoint> last_position_;       // of the latest placed answer
   bool store_images_ = false;
   std::unique_ptr<SessionFusion> fusion_;
   ObjectGeolocator objects_;                   // per-track ground points through ortho fixes

@@ -54,6 +54,9 @@ absl::Status ValidateSessionStart(const v1::SessionStart& s) {
     return Invalid(absl::StrCat("SessionStart: ", st.message()));
   }
   if (s.resume_token().size() > 256) return Invalid("SessionStart.resume_token is too long");
+  if (s.has_body_from_cam()) {
+    GEOLOC_RETURN_IF_ERROR(ValidateRotation(s.body_from_cam(), "SessionStart.body_from_cam"));
+  }
   return absl::OkStatus();
 }
 
@@ -73,6 +76,37 @@ absl::Status ValidateAttitude(const v1::AttitudePrior& a) {
     return Invalid("attitude angles must be finite with |roll| <= 180, |pitch| <= 90, |yaw| <= 360");
   }
   if (!Finite(a.sigma_deg()) || a.sigma_deg() <= 0) return Invalid("attitude sigma must be > 0");
+  return absl::OkStatus();
+}
+
+absl::Status ValidateCameraAttitude(const v1::CameraAttitude& a) {
+  if (!Finite(a.roll_deg()) || !Finite(a.pitch_deg()) || !Finite(a.yaw_deg()) ||
+      std::abs(a.roll_deg()) > 180 || std::abs(a.pitch_deg()) > 90 || std::abs(a.yaw_deg()) > 360) {
+    return Invalid(absl::StrFormat(
+        "camera_attitude (roll %g, pitch %g, yaw %g deg) must be finite with |roll| <= 180, "
+        "pitch in [-90, 90], |yaw| <= 360",
+        a.roll_deg(), a.pitch_deg(), a.yaw_deg()));
+  }
+  if (!Finite(a.tilt_sigma_deg()) || a.tilt_sigma_deg() <= 0 || a.tilt_sigma_deg() > 180) {
+    return Invalid(absl::StrFormat("camera_attitude.tilt_sigma_deg %g must be in (0, 180]",
+                                   a.tilt_sigma_deg()));
+  }
+  if (!Finite(a.yaw_sigma_deg()) || a.yaw_sigma_deg() <= 0) {
+    return Invalid(absl::StrFormat(
+        "camera_attitude.yaw_sigma_deg %g must be finite and > 0 (>= 180: heading unknown)",
+        a.yaw_sigma_deg()));
+  }
+  return absl::OkStatus();
+}
+
+absl::Status ValidateRotation(const v1::Quaternion& q, const std::string& name) {
+  for (double v : {q.w(), q.x(), q.y(), q.z()}) {
+    if (!Finite(v)) return Invalid(absl::StrCat(name, " has a NaN or infinite value"));
+  }
+  const double norm = std::sqrt(q.w() * q.w() + q.x() * q.x() + q.y() * q.y() + q.z() * q.z());
+  if (std::abs(norm - 1.0) > 1e-3) {
+    return Invalid(absl::StrFormat("%s is not a unit quaternion (norm %.6f)", name, norm));
+  }
   return absl::OkStatus();
 }
 
@@ -139,6 +173,11 @@ absl::Status ValidateKeyframe(const v1::Keyframe& k, const v1::CameraIntrinsics&
       return Invalid(absl::StrCat(where, s.message()));
     }
   }
+  if (k.has_camera_attitude()) {
+    if (absl::Status s = ValidateCameraAttitude(k.camera_attitude()); !s.ok()) {
+      return Invalid(absl::StrCat(where, s.message()));
+    }
+  }
   for (const auto& p : k.map_points()) {
     if (!Finite(p.point_in_vo().x()) || !Finite(p.point_in_vo().y()) ||
         !Finite(p.point_in_vo().z()) || !std::isfinite(p.u_px()) || !std::isfinite(p.v_px())) {
@@ -162,6 +201,7 @@ absl::Status ValidateLocalizeFrameRequest(const v1::LocalizeFrameRequest& r) {
   GEOLOC_RETURN_IF_ERROR(ValidateJpeg(r.jpeg(), r.camera()));
   if (r.has_prior()) GEOLOC_RETURN_IF_ERROR(ValidateGnssPrior(r.prior()));
   if (r.has_attitude()) GEOLOC_RETURN_IF_ERROR(ValidateAttitude(r.attitude()));
+  if (r.has_camera_attitude()) GEOLOC_RETURN_IF_ERROR(ValidateCameraAttitude(r.camera_attitude()));
   return absl::OkStatus();
 }
 

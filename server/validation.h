@@ -13,6 +13,11 @@ absl::Status ValidateCamera(const v1::CameraIntrinsics& camera);
 absl::Status ValidateSessionStart(const v1::SessionStart& start);
 absl::Status ValidateGnssPrior(const v1::GnssPrior& prior);
 absl::Status ValidateAttitude(const v1::AttitudePrior& attitude);
+// Gimbal angles: finite, |roll| <= 180, pitch in [-90, 90], |yaw| <= 360; tilt sigma in
+// (0, 180], yaw sigma finite and > 0 (>= 180 means heading unknown).
+absl::Status ValidateCameraAttitude(const v1::CameraAttitude& attitude);
+// A rotation quaternion (e.g. SessionStart.body_from_cam): finite, unit norm within 1e-3.
+absl::Status ValidateRotation(const v1::Quaternion& q, const std::string& name);
 // `last_seq` is the highest seq accepted so far in the session (0 = none).
 absl::Status ValidateKeyframe(const v1::Keyframe& keyframe, const v1::CameraIntrinsics& camera,
                               uint64_t last_seq);

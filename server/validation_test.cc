@@ -126,5 +126,83 @@ TEST(ValidateKeyframe, FeaturesMustBeConsistent) {
   EXPECT_FALSE(ValidateKeyframe(k, Camera(), 0).ok());
 }
 
+v1::CameraAttitude Gimbal() {
+  v1::CameraAttitude a;
+  a.set_roll_deg(0.5);
+  a.set_pitch_deg(-90);
+  a.set_yaw_deg(359.5);
+  a.set_tilt_sigma_deg(1);
+  a.set_yaw_sigma_deg(180);  // heading unknown is valid
+  return a;
+}
+
+void ExpectInvalid(const absl::Status& s, const std::string& needle) {
+  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument) << s;
+  EXPECT_NE(s.message().find(needle), std::string_view::npos) << s;
+}
+
+TEST(ValidateSessionStart, BodyFromCamMustBeAUnitQuaternion) {
+  v1::SessionStart s;
+  s.set_drone_id("uav-1");
+  *s.mutable_camera() = Camera();
+  // Nadir camera: camera z (optical axis) = body z (down), camera x = body y (right).
+  auto* q = s.mutable_body_from_cam();
+  q->set_w(std::sqrt(0.5));
+  q->set_z(std::sqrt(0.5));
+  EXPECT_TRUE(ValidateSessionStart(s).ok());
+  q->set_w(0);
+  q->set_z(0);  // set but all zero: degenerate
+  ExpectInvalid(ValidateSessionStart(s), "body_from_cam is not a unit quaternion (norm 0.000000)");
+  q->set_w(2);
+  ExpectInvalid(ValidateSessionStart(s), "norm 2.000000");
+  q->set_w(NAN);
+  ExpectInvalid(ValidateSessionStart(s), "body_from_cam has a NaN");
+  q->set_w(1.0005);  // within 1e-3: text-file precision is fine
+  EXPECT_TRUE(ValidateSessionStart(s).ok());
+}
+
+TEST(ValidateCameraAttitude, RangesAndSigmas) {
+  EXPECT_TRUE(ValidateCameraAttitude(Gimbal()).ok());
+  auto a = Gimbal();
+  a.set_pitch_deg(-90.5);
+  ExpectInvalid(ValidateCameraAttitude(a), "pitch in [-90, 90]");
+  a = Gimbal();
+  a.set_roll_deg(181);
+  ExpectInvalid(ValidateCameraAttitude(a), "|roll| <= 180");
+  a = Gimbal();
+  a.set_yaw_deg(INFINITY);
+  ExpectInvalid(ValidateCameraAttitude(a), "must be finite");
+  a = Gimbal();
+  a.set_tilt_sigma_deg(0);
+  ExpectInvalid(ValidateCameraAttitude(a), "tilt_sigma_deg 0 must be in (0, 180]");
+  a = Gimbal();
+  a.set_tilt_sigma_deg(NAN);
+  ExpectInvalid(ValidateCameraAttitude(a), "tilt_sigma_deg");
+  a = Gimbal();
+  a.set_yaw_sigma_deg(-1);
+  ExpectInvalid(ValidateCameraAttitude(a), "yaw_sigma_deg -1");
+  a = Gimbal();
+  a.set_yaw_sigma_deg(INFINITY);
+  ExpectInvalid(ValidateCameraAttitude(a), "yaw_sigma_deg");
+}
+
+TEST(ValidateKeyframe, CameraAttitudeIsChecked) {
+  auto k = Keyframe(1);
+  *k.mutable_camera_attitude() = Gimbal();
+  EXPECT_TRUE(ValidateKeyframe(k, Camera(), 0).ok());
+  k.mutable_camera_attitude()->set_tilt_sigma_deg(-2);
+  ExpectInvalid(ValidateKeyframe(k, Camera(), 0), "keyframe seq 1: camera_attitude.tilt_sigma_deg");
+}
+
+TEST(ValidateLocalizeFrameRequest, CameraAttitudeIsChecked) {
+  v1::LocalizeFrameRequest r;
+  *r.mutable_camera() = Camera();
+  r.set_jpeg(Jpeg(64, 48));
+  *r.mutable_camera_attitude() = Gimbal();
+  EXPECT_TRUE(ValidateLocalizeFrameRequest(r).ok());
+  r.mutable_camera_attitude()->set_pitch_deg(95);
+  ExpectInvalid(ValidateLocalizeFrameRequest(r), "pitch 95");
+}
+
 }  // namespace
 }  // namespace geoloc

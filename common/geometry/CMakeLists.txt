@@ -1,5 +1,2 @@
-add_library(geoloc_geometry INTERFACE)
-add_library(geoloc::geometry ALIAS geoloc_geometry)
-target_include_directories(geoloc_geometry INTERFACE ${PROJECT_SOURCE_DIR})
-target_link_libraries(geoloc_geometry INTERFACE Eigen3::Eigen)
+geoloc_add_library(NAME geometry INTERFACE HDRS rigid3.h PUBLIC_LINK_LIBS Eigen3::Eigen)
 geoloc_add_test(NAME geometry/rigid3 SRCS rigid3_test.cc LINK_LIBS geoloc::geometry)

@@ -5,6 +5,6 @@ geoloc_add_library(NAME image
 geoloc_add_test(NAME image/jpeg_header SRCS jpeg_header_test.cc
   LINK_LIBS geoloc::image opencv_core opencv_imgcodecs)
 geoloc_add_test(NAME image/feature_extractor SRCS feature_extractor_test.cc
-  LINK_LIBS geoloc::image opencv_imgproc)
+  LINK_LIBS geoloc::image geoloc::testing opencv_imgproc)
 geoloc_add_test(NAME image/feature_matcher SRCS feature_matcher_test.cc
-  LINK_LIBS geoloc::image opencv_imgproc opencv_calib3d)
+  LINK_LIBS geoloc::image geoloc::testing opencv_imgproc opencv_calib3d)

@@ -5,7 +5,7 @@
 
 #include <opencv2/imgproc.hpp>
 
-#include "common/image/synthetic_texture.h"
+#include "tests/testing/synthetic_texture.h"
 #include "gtest/gtest.h"
 
 namespace geoloc {

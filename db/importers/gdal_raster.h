@@ -9,7 +9,7 @@
 #include <opencv2/core.hpp>
 
 #include "absl/status/statusor.h"
-#include "common/localization/raster_georeference.h"
+#include "common/geo/raster_georeference.h"
 
 namespace geoloc {
 

@@ -13,7 +13,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "common/localization/raster_georeference.h"
+#include "common/geo/raster_georeference.h"
 #include "common/util/status_macros.h"
 
 namespace geoloc {

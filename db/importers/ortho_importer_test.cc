@@ -16,9 +16,10 @@
 #include <opencv2/imgproc.hpp>
 
 #include "common/geo/crs_transform.h"
-#include "common/image/synthetic_texture.h"
-#include "common/localization/raster_georeference.h"
-#include "common/localization/terrain.h"
+#include "tests/testing/data_dir.h"
+#include "tests/testing/synthetic_texture.h"
+#include "common/geo/raster_georeference.h"
+#include "engine/localization/terrain.h"
 #include "db/sqlite_database.h"
 #include "gtest/gtest.h"
 
@@ -267,8 +268,10 @@ TEST_F(OrthoImporterTest, DemImportStoresHeightsWithNoData) {
 }
 
 TEST(OrthoImporterRealDataTest, LandsatGeoTiff) {
-  const std::string path = "/work/shared/data/rasterio_landsat_geotiff/RGB.byte.tif";
-  if (!fs::exists(path)) GTEST_SKIP() << "real data absent: " << path;
+  const auto data = testing::RealDataDir("rasterio_landsat_geotiff");
+  if (!data) GTEST_SKIP() << testing::RealDataMissing("rasterio_landsat_geotiff");
+  const std::string path = (*data / "RGB.byte.tif").string();
+  ASSERT_TRUE(fs::exists(path)) << path;
   // Map origin in the middle of the scene (UTM 18N, Bahamas).
   const GeodeticPoint centre =
       *FromUtm({18, true, 101985 + 395 * 300.04, 2826915 - 359 * 300.04, 0});
@@ -300,8 +303,10 @@ TEST(OrthoImporterRealDataTest, LandsatGeoTiff) {
 }
 
 TEST(OrthoImporterRealDataTest, WildnavTilesAndGpsLookup) {
-  const std::string dir = "/work/shared/data/wildnav_satellite_tiles";
-  if (!fs::exists(dir + "/sat_map_00.png")) GTEST_SKIP() << "real data absent: " << dir;
+  const auto data = testing::RealDataDir("wildnav_satellite_tiles");
+  if (!data) GTEST_SKIP() << testing::RealDataMissing("wildnav_satellite_tiles");
+  const std::string dir = data->string();
+  ASSERT_TRUE(fs::exists(dir + "/sat_map_00.png")) << dir;
   // Corner lat/lon from map.csv (north-up, linear in lat/lon within a tile).
   struct Tile {
     const char* file;

@@ -2,15 +2,15 @@
 if(GEOLOC_BUILD_BENCHMARKS)
   geoloc_add_executable(NAME geoloc-bench-fusion
     SRCS fusion_benchmark.cc
-    LINK_LIBS geoloc::fusion geoloc::fusion_testing benchmark::benchmark)
+    LINK_LIBS geoloc::fusion geoloc::testing benchmark::benchmark)
 endif()
 
 # Ortho registration (issue 4): per-keyframe latency split by stage vs feature extraction
 # alone, and geoloc-ortho-eval, which scores the registrar and object geolocation on sim flights.
 if(GEOLOC_BUILD_BENCHMARKS)
   geoloc_add_executable(NAME geoloc-ortho-benchmark SRCS ortho_benchmark.cc
-    LINK_LIBS geoloc::localization geoloc::importers benchmark::benchmark opencv_imgcodecs
-      opencv_imgproc)
+    LINK_LIBS geoloc::localization geoloc::importers geoloc::testing benchmark::benchmark
+      opencv_imgcodecs opencv_imgproc)
   geoloc_add_executable(NAME geoloc-ortho-eval SRCS ortho_flight_eval.cc
     LINK_LIBS geoloc::localization geoloc::db opencv_imgcodecs opencv_imgproc absl::strings
       absl::str_format)

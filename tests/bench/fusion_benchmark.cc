@@ -9,9 +9,9 @@
 #include <chrono>
 #include <vector>
 
-#include "common/fusion/fusion_evaluation.h"
-#include "common/fusion/session_fusion.h"
-#include "common/fusion/synthetic_flight.h"
+#include "tests/testing/fusion_evaluation.h"
+#include "engine/fusion/session_fusion.h"
+#include "tests/testing/synthetic_flight.h"
 
 namespace geoloc {
 namespace {

@@ -13,8 +13,8 @@
 #include <opencv2/imgproc.hpp>
 
 #include "common/image/feature_extractor.h"
-#include "common/localization/ortho_registrar.h"
-#include "common/localization/synthetic_ortho_scene.h"
+#include "engine/localization/ortho_registrar.h"
+#include "tests/testing/synthetic_ortho_scene.h"
 #include "db/sqlite_database.h"
 
 namespace geoloc {

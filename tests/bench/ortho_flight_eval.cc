@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <iostream>
 #include <map>
 #include <random>
 #include <sstream>
@@ -21,9 +22,10 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
-#include "common/localization/object_geolocator.h"
-#include "common/localization/ortho_registrar.h"
-#include "common/localization/terrain.h"
+#include "common/util/cli.h"
+#include "engine/localization/object_geolocator.h"
+#include "engine/localization/ortho_registrar.h"
+#include "engine/localization/terrain.h"
 #include "db/sqlite_database.h"
 
 namespace geoloc {
@@ -89,35 +91,77 @@ double Mean(const std::vector<double>& v) {
 }
 
 int Main(int argc, char** argv) {
+  constexpr char kProgram[] = "geoloc-ortho-eval";
+  CLI::App app{"Scores OrthoRegistrar and object geolocation on a geoloc-sim flight against its "
+               "ground truth, without the server.",
+               kProgram};
+  // Every value lands in `flags` (name -> text) for the code below; CLI11 checks the syntax.
   std::map<std::string, std::string> flags;
-  for (int i = 1; i < argc; ++i) {
-    std::string a = argv[i];
-    if (a == "--filter-vehicles" || a == "--no-altitude" || a == "--no-attitude" ||
-        a == "--no-mutual" || a == "--verbose") {
-      flags[a] = "1";
-    } else if (a.rfind("--", 0) == 0 && i + 1 < argc) {
-      flags[a] = argv[++i];
-    } else {
-      std::fprintf(stderr, "bad argument %s (see the file comment for usage)\n", a.c_str());
-      return 2;
-    }
+  std::vector<std::pair<std::string, CLI::Option*>> given;
+  std::map<std::string, std::string> texts;
+  auto value = [&](const std::string& name, const std::string& help) {
+    CLI::Option* option = app.add_option(name, texts[name], help);
+    given.emplace_back(name, option);
+    return option;
+  };
+  std::map<std::string, bool> switches;
+  auto flag = [&](const std::string& name, const std::string& help) {
+    given.emplace_back(name, app.add_flag(name, switches[name], help));
+  };
+  value("--map", "Map file with the world's ortho (and DEM) imported")->required();
+  value("--flight", "geoloc-sim flight directory FDIR")->required();
+  value("--prior", "Prior: the GNSS fix, or the truth plus a uniform error")
+      ->check(CLI::IsMember({"gnss", "truth"}));
+  value("--prior-error-m", "Uniform prior error bound per axis, metres (--prior truth)")
+      ->check(CLI::NonNegativeNumber);
+  value("--frames", "Keyframes to score (default all)")->check(CLI::PositiveNumber);
+  value("--detector", "Keyframe detector")->check(CLI::IsMember({"SIFT", "AKAZE", "ORB"}));
+  value("--model", "Image-to-ortho model")->check(CLI::IsMember({"homography", "affine"}));
+  flag("--filter-vehicles", "Drop keypoints inside detection boxes");
+  flag("--no-altitude", "Give the registrar no altitude");
+  flag("--no-attitude", "Give the registrar no attitude prior");
+  value("--seed", "Seed of the prior errors")->check(CLI::NonNegativeNumber);
+  value("--csv", "Per-keyframe rows to this CSV file");
+  value("--gsd-ratio", "OrthoRegistrarOptions.matching_gsd_ratio")->check(CLI::PositiveNumber);
+  value("--lowe-ratio", "OrthoRegistrarOptions.matching.ratio")->check(CLI::PositiveNumber);
+  value("--min-inliers", "OrthoRegistrarOptions.min_inliers")->check(CLI::NonNegativeNumber);
+  value("--max-features", "OrthoRegistrarOptions.features.max_features")
+      ->check(CLI::NonNegativeNumber);
+  value("--ransac-px", "OrthoRegistrarOptions.ransac_threshold_px")->check(CLI::PositiveNumber);
+  value("--min-edge", "OrthoRegistrarOptions.min_edge_correlation")->check(CLI::Number);
+  value("--tilts", "OrthoRegistrarOptions.features.affine_tilts")->check(CLI::NonNegativeNumber);
+  flag("--no-mutual", "No mutual nearest-neighbour check");
+  value("--max-upsample", "OrthoRegistrarOptions.max_ortho_upsample (1 = never)")
+      ->check(CLI::PositiveNumber);
+  value("--min-view-px", "OrthoRegistrarOptions.min_view_px")->check(CLI::PositiveNumber);
+  value("--max-log-nfa", "OrthoRegistrarOptions.max_log_nfa")->check(CLI::Number);
+  value("--yaw-sigma-deg", "Prior heading sigma (>= 180: unknown)")->check(CLI::NonNegativeNumber);
+  value("--yaw-offset-deg", "Error added to the prior heading (e.g. 180)")->check(CLI::Number);
+  value("--contact", "Object ground contact")->check(CLI::IsMember({"centre", "bottom"}));
+  value("--centre-height", "ObjectGeolocatorOptions.centre_height_m")->check(CLI::Number);
+  flag("--verbose", "Print why each failed keyframe failed");
+  cli::AddVersionFlags(app);
+  if (std::optional<int> code =
+          cli::Parse(app, std::vector<std::string>(argv + 1, argv + argc), std::cout, std::cerr)) {
+    return *code;
   }
-  if (!flags.count("--map") || !flags.count("--flight")) {
-    std::fprintf(stderr, "usage: geoloc-ortho-eval --map MAP.sqlite --flight FDIR [options]\n");
-    return 2;
+  for (const auto& [name, option] : given) {
+    if (option->count() == 0) continue;
+    flags[name] = switches.count(name) > 0 ? "1" : texts[name];
   }
   const std::string fdir = flags["--flight"];
   DatabaseOptions read_only;
   read_only.read_only = true;
   auto db = SqliteDatabase::Open(flags["--map"], read_only);
-  if (!db.ok()) return std::fprintf(stderr, "%s\n", db.status().ToString().c_str()), 1;
+  if (!db.ok()) return cli::Fail(std::cerr, kProgram, db.status());
   auto meta = (*db)->GetMapMeta();
-  if (!meta.ok()) return std::fprintf(stderr, "%s\n", meta.status().ToString().c_str()), 1;
+  if (!meta.ok()) return cli::Fail(std::cerr, kProgram, meta.status());
   const LocalFrame frame(
       {meta->origin_latitude_deg, meta->origin_longitude_deg, meta->origin_height_m});
   CameraModel camera;
-  if (!ReadCamera(fdir + "/camera.yaml", &camera))
-    return std::fprintf(stderr, "bad camera.yaml\n"), 1;
+  if (!ReadCamera(fdir + "/camera.yaml", &camera)) {
+    return cli::Fail(std::cerr, kProgram, "cannot read " + fdir + "/camera.yaml");
+  }
 
   OrthoRegistrarOptions options;
   if (flags.count("--detector"))
@@ -135,9 +179,11 @@ int Main(int argc, char** argv) {
   if (flags.count("--min-edge")) options.min_edge_correlation = D(flags["--min-edge"]);
   if (flags.count("--tilts")) options.features.affine_tilts = static_cast<int>(D(flags["--tilts"]));
   if (flags.count("--no-mutual")) options.matching.mutual = false;
+  if (flags.count("--max-upsample")) options.max_ortho_upsample = D(flags["--max-upsample"]);
+  if (flags.count("--min-view-px")) options.min_view_px = D(flags["--min-view-px"]);
+  if (flags.count("--max-log-nfa")) options.max_log_nfa = D(flags["--max-log-nfa"]);
   auto registrar = OrthoRegistrar::Create(db->get(), frame, options);
-  if (!registrar.ok())
-    return std::fprintf(stderr, "%s\n", registrar.status().ToString().c_str()), 1;
+  if (!registrar.ok()) return cli::Fail(std::cerr, kProgram, registrar.status());
 
   const Rows truth = ReadCsv(fdir + "/groundtruth.csv");
   std::map<std::string, std::vector<std::string>> gnss;
@@ -185,6 +231,9 @@ int Main(int argc, char** argv) {
   if (flags.count("--centre-height")) object_options.centre_height_m = D(flags["--centre-height"]);
   ObjectGeolocator oml(object_options), odl(object_options);
   std::vector<double> errors, heading_errors, up_errors, latencies, stage[7];
+  // Uncertainty consistency: horizontal NEES e^T S^-1 e of each registration (S the 2x2
+  // position block of its covariance); 95 % of a consistent filter's NEES lie below 5.991.
+  std::vector<double> nees, sigmas;
   int frames = 0, registered = 0;
   std::map<std::string, int> failures;
   for (const auto& row : truth) {
@@ -213,7 +262,13 @@ int Main(int argc, char** argv) {
                            Eigen::AngleAxisd(attitude_noise(rng), Eigen::Vector3d::UnitY()) *
                            Eigen::AngleAxisd(attitude_noise(rng), Eigen::Vector3d::UnitZ()));
     if (!flags.count("--no-attitude")) prior.enu_from_cam = attitude;
+    if (flags.count("--yaw-offset-deg") && prior.enu_from_cam) {
+      prior.enu_from_cam = Eigen::Quaterniond(Eigen::AngleAxisd(
+                               D(flags["--yaw-offset-deg"]) * M_PI / 180, Eigen::Vector3d::UnitZ())) *
+                           *prior.enu_from_cam;
+    }
     prior.attitude_sigma_deg = 0.5;
+    if (flags.count("--yaw-sigma-deg")) prior.yaw_sigma_deg = D(flags["--yaw-sigma-deg"]);
     std::ifstream in(absl::StrFormat("%s/frames/%06d.jpg", fdir, seq), std::ios::binary);
     const std::string jpeg((std::istreambuf_iterator<char>(in)), {});
     const std::vector<DetectionBox>& boxes = detections[t];
@@ -239,6 +294,9 @@ int Main(int argc, char** argv) {
                                         2 * M_PI)) *
                 180 / M_PI;
       errors.push_back(error);
+      const Eigen::Vector2d e = (r->enu_from_cam.translation - truth_enu).head<2>();
+      nees.push_back(e.dot(r->covariance.topLeftCorner<2, 2>().inverse() * e));
+      sigmas.push_back(std::sqrt(0.5 * r->covariance.topLeftCorner<2, 2>().trace()));
       heading_errors.push_back(heading);
       up_errors.push_back(std::abs(up));
       oml.AddDetections(*r, camera, boxes, &terrain);
@@ -276,6 +334,15 @@ int Main(int argc, char** argv) {
       Percentile(errors, 0.5), Percentile(errors, 0.95), Percentile(errors, 1.0),
       Percentile(up_errors, 0.5), Percentile(heading_errors, 0.5),
       Percentile(heading_errors, 0.95));
+  const double inside95 =
+      nees.empty() ? NAN
+                   : 100.0 * std::count_if(nees.begin(), nees.end(), [](double v) {
+                       return v <= 5.991;
+                     }) / nees.size();
+  std::printf(
+      "uncertainty: horizontal NEES mean %.2f (consistent: 2.0) median %.2f; truth inside the "
+      "95%% ellipse %.1f%%; horizontal sigma median %.3f m\n",
+      Mean(nees), Percentile(nees, 0.5), inside95, Percentile(sigmas, 0.5));
   const char* names[7] = {"decode", "map", "features", "matching", "model", "verify", "pose"};
   std::printf("latency ms: median %.1f p95 %.1f;", Percentile(latencies, 0.5),
               Percentile(latencies, 0.95));

@@ -1,16 +1,15 @@
 # geoloc-eval: scores client results against simulator ground truth (issue 3, "Evaluation").
 geoloc_add_library(NAME eval
-  SRCS json.cc csv_table.cc eval_inputs.cc stats.cc trajectory_metrics.cc object_metrics.cc
+  SRCS json_io.cc eval_inputs.cc stats.cc trajectory_metrics.cc object_metrics.cc
        marker_metrics.cc place_recognition_metrics.cc map_view.cc plots.cc geojson_writer.cc
        report.cc evaluator.cc
   PUBLIC_LINK_LIBS geoloc::geo geoloc::util Eigen3::Eigen absl::status absl::statusor
-                   opencv_core
+                   opencv_core nlohmann_json::nlohmann_json
   PRIVATE_LINK_LIBS GDAL::GDAL opencv_imgproc opencv_imgcodecs absl::str_format absl::strings)
 
 geoloc_add_executable(NAME geoloc-eval SRCS main.cc LINK_LIBS geoloc::eval)
 
-geoloc_add_test(NAME eval/json SRCS json_test.cc LINK_LIBS geoloc::eval)
-geoloc_add_test(NAME eval/csv_table SRCS csv_table_test.cc LINK_LIBS geoloc::eval)
+geoloc_add_test(NAME eval/json_io SRCS json_io_test.cc LINK_LIBS geoloc::eval)
 geoloc_add_test(NAME eval/stats SRCS stats_test.cc LINK_LIBS geoloc::eval)
 geoloc_add_test(NAME eval/trajectory_metrics SRCS trajectory_metrics_test.cc LINK_LIBS geoloc::eval)
 geoloc_add_test(NAME eval/object_metrics SRCS object_metrics_test.cc LINK_LIBS geoloc::eval)

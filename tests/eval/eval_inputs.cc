@@ -10,8 +10,8 @@
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
+#include "common/util/csv.h"
 #include "common/util/status_macros.h"
-#include "tests/eval/csv_table.h"
 
 namespace geoloc::eval {
 namespace fs = std::filesystem;
@@ -40,50 +40,68 @@ const char* PoseStatusName(PoseStatus status) {
 
 namespace {
 
+// Short rows are padded: a writer may leave trailing optional cells out.
+absl::StatusOr<CsvTable> ReadTable(const std::string& path) {
+  CsvReadOptions options;
+  options.pad_short_rows = true;
+  return CsvTable::Read(path, options);
+}
+
+// The cell as a finite double; nullopt when empty, absent or not a number, so "no value" (the
+// position of a NOT_INITIALIZED pose) is never read as zero.
+std::optional<double> Number(const CsvTable& t, size_t row, const std::string& column) {
+  absl::StatusOr<std::optional<double>> v = t.OptionalDouble(row, column);
+  return v.ok() ? *v : std::nullopt;
+}
+
+// 1/true/yes/y -> true, 0/false/no/n -> false, else nullopt.
+std::optional<bool> ParseBool(const std::string& cell) {
+  const std::string v = absl::AsciiStrToLower(absl::StripAsciiWhitespace(cell));
+  if (v == "1" || v == "true" || v == "yes" || v == "y") return true;
+  if (v == "0" || v == "false" || v == "no" || v == "n") return false;
+  return std::nullopt;
+}
+
+bool FileExists(const std::string& path) {
+  std::error_code ec;
+  return fs::is_regular_file(path, ec);
+}
+
 std::optional<GeodeticPoint> GeodeticAt(const CsvTable& t, size_t row) {
-  auto lat = t.Number(row, "latitude_deg");
-  auto lon = t.Number(row, "longitude_deg");
+  auto lat = Number(t, row, "latitude_deg");
+  auto lon = Number(t, row, "longitude_deg");
   if (!lat || !lon) return std::nullopt;
-  GeodeticPoint p{*lat, *lon, t.Number(row, "height_m").value_or(0.0)};
+  GeodeticPoint p{*lat, *lon, Number(t, row, "height_m").value_or(0.0)};
   if (!ValidateGeodetic(p).ok()) return std::nullopt;
   return p;
 }
 
 std::optional<Eigen::Quaterniond> QuaternionAt(const CsvTable& t, size_t row) {
-  auto w = t.Number(row, "qw"), x = t.Number(row, "qx"), y = t.Number(row, "qy"),
-       z = t.Number(row, "qz");
+  auto w = Number(t, row, "qw"), x = Number(t, row, "qx"), y = Number(t, row, "qy"),
+       z = Number(t, row, "qz");
   if (!w || !x || !y || !z) return std::nullopt;
   Eigen::Quaterniond q(*w, *x, *y, *z);
   if (q.norm() < 0.5 || q.norm() > 1.5) return std::nullopt;
   return q.normalized();
 }
 
-absl::StatusOr<int64_t> SeqAt(const CsvTable& t, size_t row, const std::string& file) {
-  auto seq = t.Number(row, "seq");
-  if (!seq)
-    return absl::InvalidArgumentError(absl::StrFormat("%s: row %d has no seq", file, row + 1));
-  return static_cast<int64_t>(*seq);
-}
-
 }  // namespace
 
 absl::StatusOr<std::vector<TruthPose>> LoadGroundTruth(const std::string& path) {
-  GEOLOC_ASSIGN_OR_RETURN(CsvTable t, CsvTable::Read(path));
-  GEOLOC_RETURN_IF_ERROR(
-      t.RequireColumns({"seq", "latitude_deg", "longitude_deg", "height_m"}, "groundtruth.csv"));
+  GEOLOC_ASSIGN_OR_RETURN(const CsvTable t, ReadTable(path));
+  GEOLOC_RETURN_IF_ERROR(t.RequireColumns({"seq", "latitude_deg", "longitude_deg", "height_m"}));
   std::vector<TruthPose> poses;
   for (size_t r = 0; r < t.num_rows(); ++r) {
     TruthPose pose;
-    GEOLOC_ASSIGN_OR_RETURN(pose.seq, SeqAt(t, r, "groundtruth.csv"));
-    pose.t = t.Number(r, "t").value_or(static_cast<double>(pose.seq));
+    GEOLOC_ASSIGN_OR_RETURN(pose.seq, t.Int64(r, "seq"));
+    pose.t = Number(t, r, "t").value_or(static_cast<double>(pose.seq));
     auto position = GeodeticAt(t, r);
     if (!position) {
-      return absl::InvalidArgumentError(
-          absl::StrFormat("groundtruth.csv: row %d has no valid position", r + 1));
+      return absl::InvalidArgumentError(t.Where(r) + "no valid position");
     }
     pose.position = *position;
     pose.enu_from_cam = QuaternionAt(t, r).value_or(Eigen::Quaterniond::Identity());
-    pose.agl_m = t.Number(r, "agl_m");
+    pose.agl_m = Number(t, r, "agl_m");
     poses.push_back(pose);
   }
   std::stable_sort(poses.begin(), poses.end(),
@@ -92,26 +110,25 @@ absl::StatusOr<std::vector<TruthPose>> LoadGroundTruth(const std::string& path) 
 }
 
 absl::StatusOr<std::vector<EstimatedPose>> LoadPoses(const std::string& path) {
-  GEOLOC_ASSIGN_OR_RETURN(CsvTable t, CsvTable::Read(path));
-  const std::string file = fs::path(path).filename().string();
-  GEOLOC_RETURN_IF_ERROR(t.RequireColumns({"seq", "status"}, file));
+  GEOLOC_ASSIGN_OR_RETURN(const CsvTable t, ReadTable(path));
+  GEOLOC_RETURN_IF_ERROR(t.RequireColumns({"seq", "status"}));
   std::vector<EstimatedPose> poses;
   for (size_t r = 0; r < t.num_rows(); ++r) {
     EstimatedPose pose;
-    GEOLOC_ASSIGN_OR_RETURN(pose.seq, SeqAt(t, r, file));
-    pose.timestamp_s = t.Number(r, "timestamp_s");
+    GEOLOC_ASSIGN_OR_RETURN(pose.seq, t.Int64(r, "seq"));
+    pose.timestamp_s = Number(t, r, "timestamp_s");
     pose.status_name = t.Cell(r, "status");
     pose.status = ParsePoseStatus(pose.status_name);
     if (pose.status != PoseStatus::kNotInitialized) {
       pose.position = GeodeticAt(t, r);
       pose.enu_from_cam = QuaternionAt(t, r);
     }
-    pose.metric_scale = t.Number(r, "metric_scale");
+    pose.metric_scale = Number(t, r, "metric_scale");
     if (pose.metric_scale && *pose.metric_scale <= 0) pose.metric_scale.reset();
-    pose.latency_ms = t.Number(r, "latency_ms");
-    pose.heading_sigma_deg = t.Number(r, "heading_sigma_deg");
-    auto ee = t.Number(r, "cov_ee"), en = t.Number(r, "cov_en"), eu = t.Number(r, "cov_eu"),
-         nn = t.Number(r, "cov_nn"), nu = t.Number(r, "cov_nu"), uu = t.Number(r, "cov_uu");
+    pose.latency_ms = Number(t, r, "latency_ms");
+    pose.heading_sigma_deg = Number(t, r, "heading_sigma_deg");
+    auto ee = Number(t, r, "cov_ee"), en = Number(t, r, "cov_en"), eu = Number(t, r, "cov_eu"),
+         nn = Number(t, r, "cov_nn"), nu = Number(t, r, "cov_nu"), uu = Number(t, r, "cov_uu");
     if (ee && en && eu && nn && nu && uu) {
       Eigen::Matrix3d c;
       c << *ee, *en, *eu, *en, *nn, *nu, *eu, *nu, *uu;
@@ -172,18 +189,17 @@ absl::StatusOr<std::vector<VoSample>> LoadVo(const std::string& path) {
 }
 
 absl::StatusOr<std::vector<PlaceRecognitionRow>> LoadPlaceRecognition(const std::string& path) {
-  GEOLOC_ASSIGN_OR_RETURN(CsvTable t, CsvTable::Read(path));
-  GEOLOC_RETURN_IF_ERROR(t.RequireColumns({"seq", "score", "correct"}, "place_recognition.csv"));
+  GEOLOC_ASSIGN_OR_RETURN(const CsvTable t, ReadTable(path));
+  GEOLOC_RETURN_IF_ERROR(t.RequireColumns({"seq", "score", "correct"}));
   std::vector<PlaceRecognitionRow> rows;
   for (size_t r = 0; r < t.num_rows(); ++r) {
     PlaceRecognitionRow row;
-    GEOLOC_ASSIGN_OR_RETURN(row.seq, SeqAt(t, r, "place_recognition.csv"));
+    GEOLOC_ASSIGN_OR_RETURN(row.seq, t.Int64(r, "seq"));
     row.reference = t.Cell(r, "reference");
-    auto score = t.Number(r, "score");
+    auto score = Number(t, r, "score");
     auto correct = ParseBool(t.Cell(r, "correct"));
     if (!score || !correct) {
-      return absl::InvalidArgumentError(
-          absl::StrFormat("place_recognition.csv: row %d needs a score and correct 0/1", r + 1));
+      return absl::InvalidArgumentError(t.Where(r) + "needs a score and correct 0/1");
     }
     row.score = *score;
     row.correct = *correct;
@@ -195,9 +211,8 @@ absl::StatusOr<std::vector<PlaceRecognitionRow>> LoadPlaceRecognition(const std:
 namespace {
 
 absl::StatusOr<std::vector<TruthObject>> LoadTruthObjects(const std::string& path) {
-  GEOLOC_ASSIGN_OR_RETURN(CsvTable t, CsvTable::Read(path));
-  GEOLOC_RETURN_IF_ERROR(
-      t.RequireColumns({"track_id", "latitude_deg", "longitude_deg"}, "objects_truth.csv"));
+  GEOLOC_ASSIGN_OR_RETURN(const CsvTable t, ReadTable(path));
+  GEOLOC_RETURN_IF_ERROR(t.RequireColumns({"track_id", "latitude_deg", "longitude_deg"}));
   std::vector<TruthObject> objects;
   for (size_t r = 0; r < t.num_rows(); ++r) {
     auto p = GeodeticAt(t, r);
@@ -209,13 +224,12 @@ absl::StatusOr<std::vector<TruthObject>> LoadTruthObjects(const std::string& pat
 }
 
 absl::StatusOr<std::vector<TruthTrackSample>> LoadTruthTracks(const std::string& path) {
-  GEOLOC_ASSIGN_OR_RETURN(CsvTable t, CsvTable::Read(path));
-  GEOLOC_RETURN_IF_ERROR(t.RequireColumns({"t", "track_id", "latitude_deg", "longitude_deg"},
-                                          "objects_truth_tracks.csv"));
+  GEOLOC_ASSIGN_OR_RETURN(const CsvTable t, ReadTable(path));
+  GEOLOC_RETURN_IF_ERROR(t.RequireColumns({"t", "track_id", "latitude_deg", "longitude_deg"}));
   std::vector<TruthTrackSample> samples;
   for (size_t r = 0; r < t.num_rows(); ++r) {
     auto p = GeodeticAt(t, r);
-    auto time = t.Number(r, "t");
+    auto time = Number(t, r, "t");
     if (!p || !time) continue;
     samples.push_back({*time, t.Cell(r, "track_id"), *p});
   }
@@ -223,44 +237,41 @@ absl::StatusOr<std::vector<TruthTrackSample>> LoadTruthTracks(const std::string&
 }
 
 absl::StatusOr<std::vector<TruthMarker>> LoadTruthMarkers(const std::string& path) {
-  GEOLOC_ASSIGN_OR_RETURN(CsvTable t, CsvTable::Read(path));
-  GEOLOC_RETURN_IF_ERROR(
-      t.RequireColumns({"marker_id", "latitude_deg", "longitude_deg"}, "markers.csv (truth)"));
+  GEOLOC_ASSIGN_OR_RETURN(const CsvTable t, ReadTable(path));
+  GEOLOC_RETURN_IF_ERROR(t.RequireColumns({"marker_id", "latitude_deg", "longitude_deg"}));
   std::vector<TruthMarker> markers;
   for (size_t r = 0; r < t.num_rows(); ++r) {
     auto p = GeodeticAt(t, r);
-    auto id = t.Number(r, "marker_id");
+    auto id = Number(t, r, "marker_id");
     if (!p || !id) continue;
     markers.push_back(
-        {static_cast<int>(*id), t.Cell(r, "dictionary"), t.Number(r, "size_m").value_or(0.0), *p});
+        {static_cast<int>(*id), t.Cell(r, "dictionary"), Number(t, r, "size_m").value_or(0.0), *p});
   }
   return markers;
 }
 
 absl::StatusOr<std::vector<EstimatedObject>> LoadObjects(const std::string& path) {
-  GEOLOC_ASSIGN_OR_RETURN(CsvTable t, CsvTable::Read(path));
-  GEOLOC_RETURN_IF_ERROR(
-      t.RequireColumns({"track_id", "latitude_deg", "longitude_deg"}, "objects.csv"));
+  GEOLOC_ASSIGN_OR_RETURN(const CsvTable t, ReadTable(path));
+  GEOLOC_RETURN_IF_ERROR(t.RequireColumns({"track_id", "latitude_deg", "longitude_deg"}));
   std::vector<EstimatedObject> objects;
   for (size_t r = 0; r < t.num_rows(); ++r) {
     auto p = GeodeticAt(t, r);
     if (!p) continue;
-    EstimatedObject o{t.Cell(r, "track_id"), t.Cell(r, "class_name"), *p, t.Number(r, "sigma_m"),
+    EstimatedObject o{t.Cell(r, "track_id"), t.Cell(r, "class_name"), *p, Number(t, r, "sigma_m"),
                       std::nullopt};
-    if (auto n = t.Number(r, "observation_count")) o.observation_count = static_cast<int>(*n);
+    if (auto n = Number(t, r, "observation_count")) o.observation_count = static_cast<int>(*n);
     objects.push_back(o);
   }
   return objects;
 }
 
 absl::StatusOr<std::vector<ObjectObservation>> LoadObservations(const std::string& path) {
-  GEOLOC_ASSIGN_OR_RETURN(CsvTable t, CsvTable::Read(path));
-  GEOLOC_RETURN_IF_ERROR(t.RequireColumns({"seq", "track_id", "latitude_deg", "longitude_deg"},
-                                          "object_observations.csv"));
+  GEOLOC_ASSIGN_OR_RETURN(const CsvTable t, ReadTable(path));
+  GEOLOC_RETURN_IF_ERROR(t.RequireColumns({"seq", "track_id", "latitude_deg", "longitude_deg"}));
   std::vector<ObjectObservation> observations;
   for (size_t r = 0; r < t.num_rows(); ++r) {
     auto p = GeodeticAt(t, r);
-    auto seq = t.Number(r, "seq");
+    auto seq = Number(t, r, "seq");
     if (!p || !seq) continue;
     observations.push_back({static_cast<int64_t>(*seq), t.Cell(r, "track_id"), *p});
   }
@@ -268,13 +279,12 @@ absl::StatusOr<std::vector<ObjectObservation>> LoadObservations(const std::strin
 }
 
 absl::StatusOr<std::vector<EstimatedMarker>> LoadMarkers(const std::string& path) {
-  GEOLOC_ASSIGN_OR_RETURN(CsvTable t, CsvTable::Read(path));
-  GEOLOC_RETURN_IF_ERROR(
-      t.RequireColumns({"marker_id", "latitude_deg", "longitude_deg"}, "markers.csv (results)"));
+  GEOLOC_ASSIGN_OR_RETURN(const CsvTable t, ReadTable(path));
+  GEOLOC_RETURN_IF_ERROR(t.RequireColumns({"marker_id", "latitude_deg", "longitude_deg"}));
   std::vector<EstimatedMarker> markers;
   for (size_t r = 0; r < t.num_rows(); ++r) {
     auto p = GeodeticAt(t, r);
-    auto id = t.Number(r, "marker_id");
+    auto id = Number(t, r, "marker_id");
     if (!p || !id) continue;
     markers.push_back({static_cast<int>(*id), *p});
   }
@@ -304,13 +314,16 @@ void LoadOptional(const std::string& path, const std::string& skipped_metric, Lo
 std::optional<GeodeticPoint> OriginFromWorldJson(const std::string& path) {
   auto json = ReadJsonFile(path);
   if (!json.ok()) return std::nullopt;
-  const Json* origin = json->Find("origin");
-  if (origin == nullptr) return std::nullopt;
-  const Json* lat = origin->Find("latitude_deg");
-  const Json* lon = origin->Find("longitude_deg");
-  const Json* h = origin->Find("height_m");
-  if (!lat || !lon || !lat->is_number() || !lon->is_number()) return std::nullopt;
-  GeodeticPoint p{lat->number(), lon->number(), (h && h->is_number()) ? h->number() : 0.0};
+  const Json& world = *json;
+  if (!world.contains("origin") || !world["origin"].is_object()) return std::nullopt;
+  const Json& o = world["origin"];
+  auto number = [&](const char* key) -> std::optional<double> {
+    if (!o.contains(key) || !o[key].is_number()) return std::nullopt;
+    return o[key].get<double>();
+  };
+  const std::optional<double> lat = number("latitude_deg"), lon = number("longitude_deg");
+  if (!lat || !lon) return std::nullopt;
+  GeodeticPoint p{*lat, *lon, number("height_m").value_or(0.0)};
   if (!ValidateGeodetic(p).ok()) return std::nullopt;
   return p;
 }
@@ -335,10 +348,11 @@ absl::StatusOr<EvalInputs> LoadEvalInputs(const std::string& truth_dir,
   if (!world_dir_override.empty()) {
     in.world_dir = world_dir_override;
   } else if (auto flight = ReadJsonFile((truth / "flight.json").string()); flight.ok()) {
-    if (const Json* w = flight->Find("world"); w && w->is_string() && !w->string().empty()) {
+    if (flight->contains("world") && (*flight)["world"].is_string() &&
+        !(*flight)["world"].get<std::string>().empty()) {
       // Relative paths: to the flight directory, else to the working directory (the
       // simulator records --world as given on its command line).
-      const fs::path p(w->string());
+      const fs::path p((*flight)["world"].get<std::string>());
       in.world_dir = (p.is_absolute() ? p : truth / p).lexically_normal().string();
       if (!p.is_absolute() && !fs::is_directory(in.world_dir, ec) && fs::is_directory(p, ec)) {
         in.world_dir = p.lexically_normal().string();

@@ -12,7 +12,7 @@
 
 #include "absl/status/statusor.h"
 #include "common/geo/geodetic.h"
-#include "tests/eval/json.h"
+#include "tests/eval/json_io.h"
 
 namespace geoloc::eval {
 

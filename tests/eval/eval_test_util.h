@@ -14,6 +14,7 @@
 
 #include "absl/strings/str_format.h"
 #include "common/geo/geodetic.h"
+#include "tests/eval/json_io.h"
 
 namespace geoloc::eval::testing_util {
 
@@ -77,12 +78,13 @@ inline void WriteSyntheticFlight(const std::string& flight_dir, const std::strin
   WriteFile(flight_dir + "/vo.csv", vo);
   if (!world_dir.empty()) {
     WriteFile(flight_dir + "/flight.json",
-              absl::StrFormat("{\"world\": \"%s\", \"profile\": \"test\"}", world_dir));
+              DumpJson(Json{{"world", world_dir}, {"profile", "test"}}));
     WriteFile(world_dir + "/world.json",
-              absl::StrFormat(
-                  "{\"seed\": 1, \"origin\": {\"latitude_deg\": %.10f, \"longitude_deg\": %.10f, "
-                  "\"height_m\": %.3f}}",
-                  kOrigin.latitude_deg, kOrigin.longitude_deg, kOrigin.height_m));
+              DumpJson(Json{{"seed", 1},
+                            {"origin",
+                             {{"latitude_deg", kOrigin.latitude_deg},
+                              {"longitude_deg", kOrigin.longitude_deg},
+                              {"height_m", kOrigin.height_m}}}}));
   }
 }
 

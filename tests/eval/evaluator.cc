@@ -138,12 +138,12 @@ absl::StatusOr<EvalResult> RunEvaluation(const EvalOptions& options) {
   const Json geojson =
       BuildEvalGeoJson(r.inputs, r.fused ? &*r.fused : nullptr, r.live ? &*r.live : nullptr,
                        r.objects ? &*r.objects : nullptr);
-  GEOLOC_RETURN_IF_ERROR(WriteText((out / "eval.geojson").string(), geojson.Dump(1, 12)));
+  GEOLOC_RETURN_IF_ERROR(WriteText((out / "eval.geojson").string(), DumpJson(geojson, 1)));
   r.written.push_back((out / "eval.geojson").string());
   r.written.push_back((out / "metrics.json").string());
   r.written.push_back((out / "report.md").string());
   GEOLOC_RETURN_IF_ERROR(
-      WriteText((out / "metrics.json").string(), BuildMetricsJson(r).Dump(2, 10)));
+      WriteText((out / "metrics.json").string(), DumpJson(BuildMetricsJson(r), 2)));
   GEOLOC_RETURN_IF_ERROR(WriteText((out / "report.md").string(), BuildReportMarkdown(r)));
   return r;
 }

@@ -76,23 +76,21 @@ TEST_F(EvaluatorTest, WritesAllOutputsWithKnownMetrics) {
   EXPECT_EQ(result->inputs.origin_source, "world.json origin");
   auto metrics = ReadJsonFile(out + "/metrics.json");
   ASSERT_TRUE(metrics.ok()) << metrics.status();
-  const Json* fused = metrics->Find("trajectory")->Find("fused");
-  ASSERT_NE(fused, nullptr);
-  EXPECT_NEAR(fused->Find("fraction_localized")->number(), 0.4, 1e-9);
-  EXPECT_NEAR(fused->Find("all")->Find("horizontal_m")->Find("rmse")->number(), std::sqrt(12.5),
+  const Json& fused = metrics->at("trajectory").at("fused");
+  ASSERT_TRUE(fused.is_object());
+  EXPECT_NEAR(fused.at("fraction_localized").get<double>(), 0.4, 1e-9);
+  EXPECT_NEAR(fused.at("all").at("horizontal_m").at("rmse").get<double>(), std::sqrt(12.5), 1e-6);
+  EXPECT_NEAR(fused.at("all").at("heading_abs_deg").at("rmse").get<double>(), std::sqrt(14.0),
               1e-6);
-  EXPECT_NEAR(fused->Find("all")->Find("heading_abs_deg")->Find("rmse")->number(), std::sqrt(14.0),
+  EXPECT_NEAR(fused.at("all").at("scale_abs_pct").at("rmse").get<double>(), std::sqrt(62.5), 1e-6);
+  EXPECT_NEAR(metrics->at("true_vo_scale").at("global_m_per_vo_unit").get<double>(), 2.0, 1e-6);
+  EXPECT_NEAR(metrics->at("latency_ms").at("median").get<double>(), 250, 1e-9);
+  const Json& objects = metrics->at("objects");
+  EXPECT_NEAR(objects.at("static_horizontal_m").at("mean").get<double>(), 1.5, 1e-6);  // 1, 2
+  EXPECT_NEAR(metrics->at("markers").at("rmse_xy_m").get<double>(), std::sqrt((0.04 + 0.09) / 2),
               1e-6);
-  EXPECT_NEAR(fused->Find("all")->Find("scale_abs_pct")->Find("rmse")->number(), std::sqrt(62.5),
-              1e-6);
-  EXPECT_NEAR(metrics->Find("true_vo_scale")->Find("global_m_per_vo_unit")->number(), 2.0, 1e-6);
-  EXPECT_NEAR(metrics->Find("latency_ms")->Find("median")->number(), 250, 1e-9);
-  const Json* objects = metrics->Find("objects");
-  EXPECT_NEAR(objects->Find("static_horizontal_m")->Find("mean")->number(), 1.5, 1e-6);  // 1, 2
-  EXPECT_NEAR(metrics->Find("markers")->Find("rmse_xy_m")->number(), std::sqrt((0.04 + 0.09) / 2),
-              1e-6);
-  EXPECT_NEAR(metrics->Find("place_recognition")->Find("recall_at_100_precision")->number(),
-              1.0 / 3, 1e-9);
+  EXPECT_NEAR(metrics->at("place_recognition").at("recall_at_100_precision").get<double>(), 1.0 / 3,
+              1e-9);
   // The pictures: expected sizes and real content.
   const cv::Mat map = cv::imread(out + "/trajectory.png");
   ASSERT_FALSE(map.empty());
@@ -117,19 +115,19 @@ TEST_F(EvaluatorTest, GeoJsonParsesWithExpectedFeatures) {
   ASSERT_TRUE(result.ok()) << result.status();
   auto geojson = ReadJsonFile(results_ + "/eval/eval.geojson");
   ASSERT_TRUE(geojson.ok()) << geojson.status();
-  EXPECT_EQ(geojson->Find("type")->string(), "FeatureCollection");
+  EXPECT_EQ(geojson->at("type").get<std::string>(), "FeatureCollection");
   std::map<std::string, int> kinds;
-  for (const Json& f : geojson->Find("features")->items()) {
-    ASSERT_EQ(f.Find("type")->string(), "Feature");
-    const Json* geometry = f.Find("geometry");
-    ASSERT_NE(geometry, nullptr);
-    const std::string type = geometry->Find("type")->string();
-    const Json* coords = geometry->Find("coordinates");
-    const Json& first = type == "Point" ? *coords : coords->items().front();
+  for (const Json& f : geojson->at("features")) {
+    ASSERT_EQ(f.at("type").get<std::string>(), "Feature");
+    const Json& geometry = f.at("geometry");
+    ASSERT_TRUE(geometry.is_object());
+    const std::string type = geometry.at("type").get<std::string>();
+    const Json& coords = geometry.at("coordinates");
+    const Json& first = type == "Point" ? coords : coords.front();
     ASSERT_EQ(first.size(), 3u);
-    EXPECT_NEAR(first.items()[0].number(), kOrigin.longitude_deg, 0.01);  // lon first
-    EXPECT_NEAR(first.items()[1].number(), kOrigin.latitude_deg, 0.01);
-    ++kinds[f.Find("properties")->Find("kind")->string()];
+    EXPECT_NEAR(first[0].get<double>(), kOrigin.longitude_deg, 0.01);  // lon first
+    EXPECT_NEAR(first[1].get<double>(), kOrigin.latitude_deg, 0.01);
+    ++kinds[f.at("properties").at("kind").get<std::string>()];
   }
   EXPECT_EQ(kinds["truth_trajectory"], 1);
   EXPECT_EQ(kinds["estimated_trajectory"], 1);
@@ -154,23 +152,18 @@ TEST_F(EvaluatorTest, MissingOptionalFilesAreNotedNotZero) {
   EXPECT_NE(result->inputs.origin_source.find("first ground-truth pose"), std::string::npos);
   auto metrics = ReadJsonFile(out + "/metrics.json");
   ASSERT_TRUE(metrics.ok());
-  EXPECT_FALSE(metrics->Find("objects")->Find("available")->boolean());
-  EXPECT_EQ(metrics->Find("markers")->Find("note")->string(), "n/a (no markers.csv in results)");
-  EXPECT_EQ(metrics->Find("true_vo_scale")->Find("note")->string(),
+  EXPECT_FALSE(metrics->at("objects").at("available").get<bool>());
+  EXPECT_EQ(metrics->at("markers").at("note").get<std::string>(),
+            "n/a (no markers.csv in results)");
+  EXPECT_EQ(metrics->at("true_vo_scale").at("note").get<std::string>(),
             "n/a (no vo.csv in the flight directory)");
-  EXPECT_TRUE(metrics->Find("trajectory")->Find("live")->Find("note") != nullptr);
-  EXPECT_NE(
-      metrics->Find("trajectory")->Find("fused")->Find("all")->Find("scale_abs_pct")->Find("note"),
-      nullptr);
+  EXPECT_TRUE(metrics->at("trajectory").at("live").contains("note"));
+  EXPECT_TRUE(metrics->at("trajectory").at("fused").at("all").at("scale_abs_pct").contains("note"));
   // Errors are still right with the fallback origin (origin = first truth pose).
-  EXPECT_NEAR(metrics->Find("trajectory")
-                  ->Find("fused")
-                  ->Find("all")
-                  ->Find("horizontal_m")
-                  ->Find("rmse")
-                  ->number(),
-              std::sqrt(12.5), 1e-4);
-  EXPECT_NEAR(metrics->Find("latency_ms")->Find("median")->number(), 250, 1e-9);  // from poses.csv
+  EXPECT_NEAR(
+      metrics->at("trajectory").at("fused").at("all").at("horizontal_m").at("rmse").get<double>(),
+      std::sqrt(12.5), 1e-4);
+  EXPECT_NEAR(metrics->at("latency_ms").at("median").get<double>(), 250, 1e-9);  // from poses.csv
   const std::string md = ReadAll(out + "/report.md");
   EXPECT_NE(md.find("n/a (no objects.csv in results)"), std::string::npos);
   EXPECT_NE(md.find("poses_live.csv not found"), std::string::npos);

@@ -7,29 +7,29 @@ namespace geoloc::eval {
 namespace {
 
 Json Coordinates(const GeodeticPoint& p) {
-  Json c = Json::Array();
-  c.Push(p.longitude_deg);
-  c.Push(p.latitude_deg);
-  c.Push(p.height_m);
+  Json c = Json::array();
+  c.push_back(p.longitude_deg);
+  c.push_back(p.latitude_deg);
+  c.push_back(p.height_m);
   return c;
 }
 
 Json Feature(const std::string& type, Json coordinates, Json properties) {
-  Json geometry = Json::Object();
-  geometry.Set("type", type);
-  geometry.Set("coordinates", std::move(coordinates));
-  Json f = Json::Object();
-  f.Set("type", "Feature");
-  f.Set("geometry", std::move(geometry));
-  f.Set("properties", std::move(properties));
+  Json geometry = Json::object();
+  geometry["type"] = type;
+  geometry["coordinates"] = std::move(coordinates);
+  Json f = Json::object();
+  f["type"] = "Feature";
+  f["geometry"] = std::move(geometry);
+  f["properties"] = std::move(properties);
   return f;
 }
 
 Json Properties(const std::string& kind, const std::string& colour) {
-  Json p = Json::Object();
-  p.Set("kind", kind);
-  p.Set("marker-color", colour);
-  p.Set("stroke", colour);
+  Json p = Json::object();
+  p["kind"] = kind;
+  p["marker-color"] = colour;
+  p["stroke"] = colour;
   return p;
 }
 
@@ -48,15 +48,15 @@ void AddPoses(const std::vector<EstimatedPose>& poses, const TrajectoryMetrics* 
     Json props = Properties(kind, p.status == PoseStatus::kLocalized   ? "#1f6fe6"
                                   : p.status == PoseStatus::kPredicted ? "#ff8c00"
                                                                        : "#969696");
-    props.Set("seq", p.seq);
-    props.Set("status", p.status_name);
-    props.Set("fix_source", p.fix_source);
-    props.Set("marker-size", "small");
+    props["seq"] = p.seq;
+    props["status"] = p.status_name;
+    props["fix_source"] = p.fix_source;
+    props["marker-size"] = "small";
     if (auto it = records.find(p.seq); it != records.end()) {
-      props.Set("horizontal_error_m", it->second->horizontal_m);
-      props.Set("vertical_error_m", it->second->vertical_m);
+      props["horizontal_error_m"] = it->second->horizontal_m;
+      props["vertical_error_m"] = it->second->vertical_m;
     }
-    features.Push(Feature("Point", Coordinates(*p.position), std::move(props)));
+    features.push_back(Feature("Point", Coordinates(*p.position), std::move(props)));
   }
 }
 
@@ -64,23 +64,23 @@ void AddPoses(const std::vector<EstimatedPose>& poses, const TrajectoryMetrics* 
 
 Json BuildEvalGeoJson(const EvalInputs& inputs, const TrajectoryMetrics* fused,
                       const TrajectoryMetrics* live, const ObjectMetrics* objects) {
-  Json features = Json::Array();
-  Json truth_line = Json::Array();
-  for (const TruthPose& p : inputs.truth_poses) truth_line.Push(Coordinates(p.position));
+  Json features = Json::array();
+  Json truth_line = Json::array();
+  for (const TruthPose& p : inputs.truth_poses) truth_line.push_back(Coordinates(p.position));
   if (truth_line.size() >= 2) {
     Json props = Properties("truth_trajectory", "#28c828");
-    props.Set("stroke-width", 3);
-    features.Push(Feature("LineString", std::move(truth_line), std::move(props)));
+    props["stroke-width"] = 3;
+    features.push_back(Feature("LineString", std::move(truth_line), std::move(props)));
   }
   if (inputs.fused_poses) {
-    Json line = Json::Array();
+    Json line = Json::array();
     for (const EstimatedPose& p : *inputs.fused_poses) {
-      if (p.position) line.Push(Coordinates(*p.position));
+      if (p.position) line.push_back(Coordinates(*p.position));
     }
     if (line.size() >= 2) {
       Json props = Properties("estimated_trajectory", "#1f6fe6");
-      props.Set("stroke-width", 2);
-      features.Push(Feature("LineString", std::move(line), std::move(props)));
+      props["stroke-width"] = 2;
+      features.push_back(Feature("LineString", std::move(line), std::move(props)));
     }
     AddPoses(*inputs.fused_poses, fused, "estimated_pose", features);
   }
@@ -88,10 +88,10 @@ Json BuildEvalGeoJson(const EvalInputs& inputs, const TrajectoryMetrics* fused,
   if (inputs.truth_objects) {
     for (const TruthObject& o : *inputs.truth_objects) {
       Json props = Properties("truth_object", "#ffe600");
-      props.Set("track_id", o.track_id);
-      props.Set("class_name", o.class_name);
-      props.Set("moving", o.moving);
-      features.Push(Feature("Point", Coordinates(o.position), std::move(props)));
+      props["track_id"] = o.track_id;
+      props["class_name"] = o.class_name;
+      props["moving"] = o.moving;
+      features.push_back(Feature("Point", Coordinates(o.position), std::move(props)));
     }
   }
   if (inputs.objects) {
@@ -100,34 +100,34 @@ Json BuildEvalGeoJson(const EvalInputs& inputs, const TrajectoryMetrics* fused,
       for (const auto& r : objects->rows) rows[r.track_id] = &r;
     for (const EstimatedObject& o : *inputs.objects) {
       Json props = Properties("estimated_object", "#e62828");
-      props.Set("track_id", o.track_id);
-      props.Set("class_name", o.class_name);
-      if (o.sigma_m) props.Set("sigma_m", *o.sigma_m);
+      props["track_id"] = o.track_id;
+      props["class_name"] = o.class_name;
+      if (o.sigma_m) props["sigma_m"] = *o.sigma_m;
       if (auto it = rows.find(o.track_id); it != rows.end() && it->second->matched_by != "none") {
-        props.Set("horizontal_error_m", it->second->horizontal_m);
-        props.Set("truth_track_id", it->second->truth_track_id);
+        props["horizontal_error_m"] = it->second->horizontal_m;
+        props["truth_track_id"] = it->second->truth_track_id;
       }
-      features.Push(Feature("Point", Coordinates(o.position), std::move(props)));
+      features.push_back(Feature("Point", Coordinates(o.position), std::move(props)));
     }
   }
   if (inputs.truth_markers) {
     for (const TruthMarker& m : *inputs.truth_markers) {
       Json props = Properties("truth_marker", "#ffffff");
-      props.Set("marker_id", m.marker_id);
-      props.Set("dictionary", m.dictionary);
-      features.Push(Feature("Point", Coordinates(m.position), std::move(props)));
+      props["marker_id"] = m.marker_id;
+      props["dictionary"] = m.dictionary;
+      features.push_back(Feature("Point", Coordinates(m.position), std::move(props)));
     }
   }
   if (inputs.markers) {
     for (const EstimatedMarker& m : *inputs.markers) {
       Json props = Properties("estimated_marker", "#e600e6");
-      props.Set("marker_id", m.marker_id);
-      features.Push(Feature("Point", Coordinates(m.position), std::move(props)));
+      props["marker_id"] = m.marker_id;
+      features.push_back(Feature("Point", Coordinates(m.position), std::move(props)));
     }
   }
-  Json collection = Json::Object();
-  collection.Set("type", "FeatureCollection");
-  collection.Set("features", std::move(features));
+  Json collection = Json::object();
+  collection["type"] = "FeatureCollection";
+  collection["features"] = std::move(features);
   return collection;
 }
 

@@ -5,7 +5,7 @@
 #include <vector>
 
 #include "tests/eval/eval_inputs.h"
-#include "tests/eval/json.h"
+#include "tests/eval/json_io.h"
 #include "tests/eval/object_metrics.h"
 #include "tests/eval/trajectory_metrics.h"
 

@@ -1,78 +1,43 @@
 // geoloc-eval: scores a geoloc-client results directory against a simulator flight's ground
 // truth. Usage: geoloc-eval --truth FLIGHTDIR --results RESULTSDIR [--out OUTDIR] [--world WDIR]
-#include <cstdio>
+// Exit codes: 0 success, 1 failure (e.g. a missing input file), 2 usage error.
 #include <iostream>
 #include <string>
+#include <vector>
 
+#include "common/util/cli.h"
 #include "tests/eval/evaluator.h"
 #include "tests/eval/report.h"
 
-namespace {
-
-constexpr char kUsage[] =
-    "usage: geoloc-eval --truth FLIGHTDIR --results RESULTSDIR [--out OUTDIR] [--world WDIR] "
-    "[--no-plots]\n"
-    "  --truth    simulator flight directory (groundtruth.csv, objects_truth.csv, vo.csv, "
-    "flight.json)\n"
-    "  --results  geoloc-client results directory (poses.csv, poses_live.csv, objects.csv, ...)\n"
-    "  --out      output directory (default RESULTSDIR/eval)\n"
-    "  --world    world directory (default: flight.json \"world\")\n"
-    "  --no-plots skip the PNG figures\n"
-    "writes metrics.json, report.md, trajectory.png, error_over_distance.png, eval.geojson\n";
-
-}  // namespace
-
 int main(int argc, char** argv) {
+  constexpr char kProgram[] = "geoloc-eval";
+  CLI::App app{"Scores a geoloc-client results directory against a geoloc-sim flight's ground "
+               "truth; writes metrics.json, report.md, trajectory.png, error_over_distance.png "
+               "and eval.geojson.",
+               kProgram};
   geoloc::eval::EvalOptions options;
-  for (int i = 1; i < argc; ++i) {
-    std::string arg = argv[i];
-    std::string value;
-    const size_t eq = arg.find('=');
-    if (arg.rfind("--", 0) == 0 && eq != std::string::npos) {
-      value = arg.substr(eq + 1);
-      arg = arg.substr(0, eq);
-    }
-    auto take = [&](std::string& into) {
-      if (eq != std::string::npos) {
-        into = value;
-        return true;
-      }
-      if (i + 1 >= argc) return false;
-      into = argv[++i];
-      return true;
-    };
-    bool ok = true;
-    if (arg == "--help" || arg == "-h") {
-      std::cout << kUsage;
-      return 0;
-    } else if (arg == "--truth") {
-      ok = take(options.truth_dir);
-    } else if (arg == "--results") {
-      ok = take(options.results_dir);
-    } else if (arg == "--out") {
-      ok = take(options.out_dir);
-    } else if (arg == "--world") {
-      ok = take(options.world_dir);
-    } else if (arg == "--no-plots") {
-      options.write_plots = false;
-    } else {
-      std::cerr << "geoloc-eval: unknown argument '" << arg << "'\n" << kUsage;
-      return 2;
-    }
-    if (!ok) {
-      std::cerr << "geoloc-eval: " << arg << " needs a value\n" << kUsage;
-      return 2;
-    }
+  bool no_plots = false;
+  app.add_option("--truth", options.truth_dir,
+                 "Simulator flight directory (groundtruth.csv, objects_truth.csv, vo.csv, "
+                 "flight.json)")
+      ->required();
+  app.add_option("--results", options.results_dir,
+                 "geoloc-client results directory (poses.csv, poses_live.csv, objects.csv, ...)")
+      ->required();
+  app.add_option("--out", options.out_dir, "Output directory (default RESULTSDIR/eval)");
+  app.add_option("--world", options.world_dir, "World directory (default: flight.json \"world\")");
+  app.add_flag("--no-plots", no_plots, "Skip the PNG figures");
+  geoloc::cli::AddVersionFlags(app);
+  if (std::optional<int> code = geoloc::cli::Parse(
+          app, std::vector<std::string>(argv + 1, argv + argc), std::cout, std::cerr)) {
+    return *code;
   }
-  if (auto valid = options.Validate(); !valid.ok()) {
-    std::cerr << "geoloc-eval: " << valid.message() << "\n" << kUsage;
-    return 2;
+  options.write_plots = !no_plots;
+  if (absl::Status valid = options.Validate(); !valid.ok()) {
+    return geoloc::cli::UsageError(std::cerr, kProgram, valid.message());
   }
   auto result = geoloc::eval::RunEvaluation(options);
-  if (!result.ok()) {
-    std::cerr << "geoloc-eval: " << result.status().message() << "\n";
-    return 1;
-  }
+  if (!result.ok()) return geoloc::cli::Fail(std::cerr, kProgram, result.status());
   std::cout << geoloc::eval::BuildSummaryText(*result);
   return 0;
 }

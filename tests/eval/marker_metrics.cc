@@ -49,28 +49,28 @@ MarkerMetrics EvaluateMarkers(const std::vector<TruthMarker>& truth,
 }
 
 Json MarkerMetricsToJson(const MarkerMetrics& m) {
-  Json j = Json::Object();
-  j.Set("truth_markers", m.truth_markers);
-  j.Set("estimated_markers", m.rows.size());
-  j.Set("unmatched_estimates", m.unmatched_estimates);
-  j.Set("origin_marker_id", m.origin_marker_id ? Json(*m.origin_marker_id) : Json());
+  Json j = Json::object();
+  j["truth_markers"] = m.truth_markers;
+  j["estimated_markers"] = m.rows.size();
+  j["unmatched_estimates"] = m.unmatched_estimates;
+  j["origin_marker_id"] = m.origin_marker_id ? Json(*m.origin_marker_id) : Json();
   const std::string none = "no estimated marker matches a true marker";
-  j.Set("x_abs_m", StatsToJson(m.x_abs_m, "m", none));
-  j.Set("y_abs_m", StatsToJson(m.y_abs_m, "m", none));
-  j.Set("z_abs_m", StatsToJson(m.z_abs_m, "m", none));
-  j.Set("distance_abs_m", StatsToJson(m.distance_abs_m, "m", "fewer than two estimated markers"));
-  j.Set("rmse_xy_m", m.rows.empty() ? Json() : Json(m.rmse_xy_m));
-  Json rows = Json::Array();
+  j["x_abs_m"] = StatsToJson(m.x_abs_m, "m", none);
+  j["y_abs_m"] = StatsToJson(m.y_abs_m, "m", none);
+  j["z_abs_m"] = StatsToJson(m.z_abs_m, "m", none);
+  j["distance_abs_m"] = StatsToJson(m.distance_abs_m, "m", "fewer than two estimated markers");
+  j["rmse_xy_m"] = m.rows.empty() ? Json() : Json(m.rmse_xy_m);
+  Json rows = Json::array();
   for (const MarkerErrorRow& r : m.rows) {
-    Json o = Json::Object();
-    o.Set("marker_id", r.marker_id);
-    o.Set("dx_m", r.error_enu.x());
-    o.Set("dy_m", r.error_enu.y());
-    o.Set("dz_m", r.error_enu.z());
-    o.Set("distance_error_m", r.distance_error_m ? Json(*r.distance_error_m) : Json());
-    rows.Push(std::move(o));
+    Json o = Json::object();
+    o["marker_id"] = r.marker_id;
+    o["dx_m"] = r.error_enu.x();
+    o["dy_m"] = r.error_enu.y();
+    o["dz_m"] = r.error_enu.z();
+    o["distance_error_m"] = r.distance_error_m ? Json(*r.distance_error_m) : Json();
+    rows.push_back(std::move(o));
   }
-  j.Set("markers", std::move(rows));
+  j["markers"] = std::move(rows);
   return j;
 }
 

@@ -31,7 +31,7 @@ TEST(MarkerMetricsTest, Table4Values) {
   ASSERT_EQ(m.distance_abs_m.count, 1u);
   EXPECT_NEAR(m.distance_abs_m.mean, std::sqrt(0.04 + 16.6 * 16.6 + 0.01) - 16.0, 1e-6);
   const Json j = MarkerMetricsToJson(m);
-  EXPECT_NEAR(j.Find("rmse_xy_m")->number(), std::sqrt(0.15), 1e-6);
+  EXPECT_NEAR(j.at("rmse_xy_m").get<double>(), std::sqrt(0.15), 1e-6);
 }
 
 TEST(MarkerMetricsTest, NoMatchesGiveNoRows) {
@@ -39,7 +39,7 @@ TEST(MarkerMetricsTest, NoMatchesGiveNoRows) {
   const MarkerMetrics m = EvaluateMarkers({}, {{5, testing_util::kOrigin}}, frame);
   EXPECT_TRUE(m.rows.empty());
   EXPECT_EQ(m.x_abs_m.count, 0u);
-  EXPECT_TRUE(MarkerMetricsToJson(m).Find("rmse_xy_m")->is_null());
+  EXPECT_TRUE(MarkerMetricsToJson(m).at("rmse_xy_m").is_null());
 }
 
 }  // namespace

@@ -230,55 +230,55 @@ ObjectMetrics EvaluateObjects(const std::vector<TruthObject>* truth,
 
 Json ObjectMetricsToJson(const ObjectMetrics& m, bool have_truth, bool have_estimates,
                          bool have_observations) {
-  Json j = Json::Object();
+  Json j = Json::object();
   const std::string missing = !have_estimates ? "no objects.csv in results"
                               : !have_truth   ? "no objects_truth.csv in the flight"
                                               : "no matched static objects";
-  j.Set("truth_objects", m.truth_objects);
-  j.Set("matched_truth_objects", m.matched_truth);
-  j.Set("unmatched_estimates", m.unmatched_estimates);
-  j.Set("static_horizontal_m", StatsToJson(m.static_horizontal_m, "m", missing));
-  j.Set("static_vertical_abs_m", StatsToJson(m.static_vertical_abs_m, "m", missing));
-  j.Set("all_horizontal_m", StatsToJson(m.all_horizontal_m, "m", missing));
-  Json rows = Json::Array();
+  j["truth_objects"] = m.truth_objects;
+  j["matched_truth_objects"] = m.matched_truth;
+  j["unmatched_estimates"] = m.unmatched_estimates;
+  j["static_horizontal_m"] = StatsToJson(m.static_horizontal_m, "m", missing);
+  j["static_vertical_abs_m"] = StatsToJson(m.static_vertical_abs_m, "m", missing);
+  j["all_horizontal_m"] = StatsToJson(m.all_horizontal_m, "m", missing);
+  Json rows = Json::array();
   for (const ObjectErrorRow& r : m.rows) {
-    Json o = Json::Object();
-    o.Set("track_id", r.track_id);
-    o.Set("class_name", r.class_name);
-    o.Set("matched_by", r.matched_by);
-    o.Set("truth_track_id", r.truth_track_id);
-    o.Set("moving", r.moving);
-    o.Set("horizontal_m", r.matched_by == "none" ? Json() : Json(r.horizontal_m));
-    o.Set("vertical_m", r.matched_by == "none" ? Json() : Json(r.vertical_m));
-    o.Set("sigma_m", r.sigma_m ? Json(*r.sigma_m) : Json());
-    o.Set("observation_count", r.observation_count ? Json(*r.observation_count) : Json());
-    rows.Push(std::move(o));
+    Json o = Json::object();
+    o["track_id"] = r.track_id;
+    o["class_name"] = r.class_name;
+    o["matched_by"] = r.matched_by;
+    o["truth_track_id"] = r.truth_track_id;
+    o["moving"] = r.moving;
+    o["horizontal_m"] = r.matched_by == "none" ? Json() : Json(r.horizontal_m);
+    o["vertical_m"] = r.matched_by == "none" ? Json() : Json(r.vertical_m);
+    o["sigma_m"] = r.sigma_m ? Json(*r.sigma_m) : Json();
+    o["observation_count"] = r.observation_count ? Json(*r.observation_count) : Json();
+    rows.push_back(std::move(o));
   }
-  j.Set("objects", std::move(rows));
+  j["objects"] = std::move(rows);
   const std::string no_obs = have_observations ? "no observation of a true object"
                                                : "no object_observations.csv in results";
-  j.Set("per_frame_horizontal_m", StatsToJson(m.observation_horizontal_m, "m", no_obs));
-  Json spread = Json::Object();
-  spread.Set("method",
-             "seed 001: DBSCAN eps 4.48 m, largest cluster, distance to its mean "
-             "(no PCA rescaling)");
-  spread.Set("all_m",
-             StatsToJson(m.spread_all_m, "m", have_observations ? "no track seen twice" : no_obs));
-  Json tracks = Json::Array();
+  j["per_frame_horizontal_m"] = StatsToJson(m.observation_horizontal_m, "m", no_obs);
+  Json spread = Json::object();
+  spread["method"] =
+      "seed 001: DBSCAN eps 4.48 m, largest cluster, distance to its mean "
+      "(no PCA rescaling)";
+  spread["all_m"] =
+      StatsToJson(m.spread_all_m, "m", have_observations ? "no track seen twice" : no_obs);
+  Json tracks = Json::array();
   for (const ObjectSpreadRow& r : m.spread) {
-    Json t = Json::Object();
-    t.Set("track_id", r.track_id);
-    t.Set("observations", r.observations);
-    t.Set("in_cluster", r.in_cluster);
-    t.Set("mean_m", r.distance_m.mean);
-    t.Set("std_m", r.distance_m.std);
-    tracks.Push(std::move(t));
+    Json t = Json::object();
+    t["track_id"] = r.track_id;
+    t["observations"] = r.observations;
+    t["in_cluster"] = r.in_cluster;
+    t["mean_m"] = r.distance_m.mean;
+    t["std_m"] = r.distance_m.std;
+    tracks.push_back(std::move(t));
   }
-  spread.Set("tracks", std::move(tracks));
-  j.Set("spread", std::move(spread));
-  Json notes = Json::Array();
-  for (const auto& n : m.notes) notes.Push(n);
-  j.Set("notes", std::move(notes));
+  spread["tracks"] = std::move(tracks);
+  j["spread"] = std::move(spread);
+  Json notes = Json::array();
+  for (const auto& n : m.notes) notes.push_back(n);
+  j["notes"] = std::move(notes);
   return j;
 }
 

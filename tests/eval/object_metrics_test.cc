@@ -80,7 +80,7 @@ TEST_F(ObjectMetricsTest, SpreadAboutClusterCentreAndPerFrameError) {
   EXPECT_NEAR(m.observation_horizontal_m.max, 50, 1e-6);
   EXPECT_EQ(m.static_horizontal_m.count, 0u);  // no objects.csv
   const Json j = ObjectMetricsToJson(m, true, false, true);
-  EXPECT_EQ(j.Find("static_horizontal_m")->Find("note")->string(),
+  EXPECT_EQ(j.at("static_horizontal_m").at("note").get<std::string>(),
             "n/a (no objects.csv in results)");
 }
 

@@ -50,25 +50,25 @@ PlaceRecognitionMetrics EvaluatePlaceRecognition(const std::vector<PlaceRecognit
 }
 
 Json PlaceRecognitionMetricsToJson(const PlaceRecognitionMetrics& m) {
-  Json j = Json::Object();
-  j.Set("queries", m.queries);
-  j.Set("answered", m.answered);
-  j.Set("correct", m.correct);
-  j.Set("precision_all", m.precision_all);
-  j.Set("recall_all", m.recall_all);
-  j.Set("recall_at_100_precision", m.recall_at_full_precision);
-  j.Set("threshold_at_100_precision",
-        m.recall_at_full_precision > 0 ? Json(m.threshold_at_full_precision) : Json());
-  j.Set("average_precision", m.average_precision);
-  Json curve = Json::Array();
+  Json j = Json::object();
+  j["queries"] = m.queries;
+  j["answered"] = m.answered;
+  j["correct"] = m.correct;
+  j["precision_all"] = m.precision_all;
+  j["recall_all"] = m.recall_all;
+  j["recall_at_100_precision"] = m.recall_at_full_precision;
+  j["threshold_at_100_precision"] =
+      m.recall_at_full_precision > 0 ? Json(m.threshold_at_full_precision) : Json();
+  j["average_precision"] = m.average_precision;
+  Json curve = Json::array();
   for (const PrPoint& p : m.curve) {
-    Json c = Json::Array();
-    c.Push(p.threshold);
-    c.Push(p.precision);
-    c.Push(p.recall);
-    curve.Push(std::move(c));
+    Json c = Json::array();
+    c.push_back(p.threshold);
+    c.push_back(p.precision);
+    c.push_back(p.recall);
+    curve.push_back(std::move(c));
   }
-  j.Set("curve_threshold_precision_recall", std::move(curve));
+  j["curve_threshold_precision_recall"] = std::move(curve);
   return j;
 }
 

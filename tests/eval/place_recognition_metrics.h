@@ -7,7 +7,7 @@
 #include <vector>
 
 #include "tests/eval/eval_inputs.h"
-#include "tests/eval/json.h"
+#include "tests/eval/json_io.h"
 
 namespace geoloc::eval {
 

@@ -12,9 +12,9 @@ namespace geoloc::eval {
 namespace {
 
 Json Unavailable(const std::string& reason) {
-  Json j = Json::Object();
-  j.Set("available", false);
-  j.Set("note", "n/a (" + reason + ")");
+  Json j = Json::object();
+  j["available"] = false;
+  j["note"] = "n/a (" + reason + ")";
   return j;
 }
 
@@ -46,52 +46,49 @@ std::string MarkersReason(const EvalResult& r) {
 
 Json BuildMetricsJson(const EvalResult& r) {
   const EvalInputs& in = r.inputs;
-  Json j = Json::Object();
-  j.Set("format", "geoloc-eval metrics v1");
-  Json inputs = Json::Object();
-  inputs.Set("truth_dir", in.truth_dir);
-  inputs.Set("results_dir", in.results_dir);
-  inputs.Set("world_dir", in.world_dir);
-  Json origin = Json::Object();
-  origin.Set("latitude_deg", in.origin.latitude_deg);
-  origin.Set("longitude_deg", in.origin.longitude_deg);
-  origin.Set("height_m", in.origin.height_m);
-  origin.Set("source", in.origin_source);
-  inputs.Set("enu_origin", std::move(origin));
-  inputs.Set("truth_frames", in.truth_poses.size());
-  j.Set("inputs", std::move(inputs));
+  Json j = Json::object();
+  j["format"] = "geoloc-eval metrics v1";
+  Json inputs = Json::object();
+  inputs["truth_dir"] = in.truth_dir;
+  inputs["results_dir"] = in.results_dir;
+  inputs["world_dir"] = in.world_dir;
+  Json origin = Json::object();
+  origin["latitude_deg"] = in.origin.latitude_deg;
+  origin["longitude_deg"] = in.origin.longitude_deg;
+  origin["height_m"] = in.origin.height_m;
+  origin["source"] = in.origin_source;
+  inputs["enu_origin"] = std::move(origin);
+  inputs["truth_frames"] = in.truth_poses.size();
+  j["inputs"] = std::move(inputs);
 
-  Json trajectory = Json::Object();
-  trajectory.Set("fused",
-                 r.fused ? TrajectoryMetricsToJson(*r.fused) : Unavailable("no poses.csv"));
-  trajectory.Set("live",
-                 r.live ? TrajectoryMetricsToJson(*r.live) : Unavailable("no poses_live.csv"));
-  j.Set("trajectory", std::move(trajectory));
+  Json trajectory = Json::object();
+  trajectory["fused"] = r.fused ? TrajectoryMetricsToJson(*r.fused) : Unavailable("no poses.csv");
+  trajectory["live"] = r.live ? TrajectoryMetricsToJson(*r.live) : Unavailable("no poses_live.csv");
+  j["trajectory"] = std::move(trajectory);
   if (r.true_scale) {
-    Json s = Json::Object();
-    s.Set("global_m_per_vo_unit", r.true_scale->global_scale);
-    s.Set("displacements_used", r.true_scale->pairs_used);
-    s.Set("frames_with_local_scale", r.true_scale->local_scale_by_seq.size());
-    j.Set("true_vo_scale", std::move(s));
+    Json s = Json::object();
+    s["global_m_per_vo_unit"] = r.true_scale->global_scale;
+    s["displacements_used"] = r.true_scale->pairs_used;
+    s["frames_with_local_scale"] = r.true_scale->local_scale_by_seq.size();
+    j["true_vo_scale"] = std::move(s);
   } else {
-    j.Set("true_vo_scale", Unavailable(r.true_scale_note));
+    j["true_vo_scale"] = Unavailable(r.true_scale_note);
   }
-  j.Set("objects", r.objects
-                       ? ObjectMetricsToJson(*r.objects, in.truth_objects.has_value(),
-                                             in.objects.has_value(), in.observations.has_value())
-                       : Unavailable(ObjectsReason(r)));
-  j.Set("markers", r.markers ? MarkerMetricsToJson(*r.markers) : Unavailable(MarkersReason(r)));
-  j.Set("place_recognition", r.place_recognition
-                                 ? PlaceRecognitionMetricsToJson(*r.place_recognition)
-                                 : Unavailable("no place_recognition.csv in results"));
+  j["objects"] = r.objects
+                     ? ObjectMetricsToJson(*r.objects, in.truth_objects.has_value(),
+                                           in.objects.has_value(), in.observations.has_value())
+                     : Unavailable(ObjectsReason(r));
+  j["markers"] = r.markers ? MarkerMetricsToJson(*r.markers) : Unavailable(MarkersReason(r));
+  j["place_recognition"] = r.place_recognition ? PlaceRecognitionMetricsToJson(*r.place_recognition)
+                                               : Unavailable("no place_recognition.csv in results");
   Json latency =
       StatsToJson(r.latency_ms, "ms", "no latency_ms values in poses_live.csv or poses.csv");
-  latency.Set("source", r.latency_source);
-  j.Set("latency_ms", std::move(latency));
-  if (in.summary) j.Set("client_summary", *in.summary);
-  Json notes = Json::Array();
-  for (const auto& n : in.notes) notes.Push(n);
-  j.Set("notes", std::move(notes));
+  latency["source"] = r.latency_source;
+  j["latency_ms"] = std::move(latency);
+  if (in.summary) j["client_summary"] = *in.summary;
+  Json notes = Json::array();
+  for (const auto& n : in.notes) notes.push_back(n);
+  j["notes"] = std::move(notes);
   return j;
 }
 

@@ -6,7 +6,7 @@
 #include <string>
 
 #include "tests/eval/evaluator.h"
-#include "tests/eval/json.h"
+#include "tests/eval/json_io.h"
 
 namespace geoloc::eval {
 

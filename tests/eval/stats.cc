@@ -38,20 +38,20 @@ ErrorStats ComputeStats(std::vector<double> samples) {
 }
 
 Json StatsToJson(const ErrorStats& stats, const std::string& unit, const std::string& reason) {
-  Json j = Json::Object();
-  j.Set("count", stats.count);
+  Json j = Json::object();
+  j["count"] = stats.count;
   if (stats.count == 0) {
-    j.Set("note", "n/a (" + reason + ")");
+    j["note"] = "n/a (" + reason + ")";
     return j;
   }
-  j.Set("unit", unit);
-  j.Set("mean", stats.mean);
-  j.Set("std", stats.std);
-  j.Set("rmse", stats.rmse);
-  j.Set("median", stats.median);
-  j.Set("p95", stats.p95);
-  j.Set("max", stats.max);
-  j.Set("min", stats.min);
+  j["unit"] = unit;
+  j["mean"] = stats.mean;
+  j["std"] = stats.std;
+  j["rmse"] = stats.rmse;
+  j["median"] = stats.median;
+  j["p95"] = stats.p95;
+  j["max"] = stats.max;
+  j["min"] = stats.min;
   return j;
 }
 

@@ -9,7 +9,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
-#include "tests/eval/json.h"
+#include "tests/eval/json_io.h"
 
 namespace geoloc::eval {
 

@@ -26,8 +26,8 @@ TEST(StatsTest, EmptyInputIsNotZeroError) {
   const ErrorStats s = ComputeStats({});
   EXPECT_EQ(s.count, 0u);
   const Json j = StatsToJson(s, "m", "no data");
-  EXPECT_EQ(j.Find("note")->string(), "n/a (no data)");
-  EXPECT_EQ(j.Find("rmse"), nullptr);
+  EXPECT_EQ(j.at("note").get<std::string>(), "n/a (no data)");
+  EXPECT_FALSE(j.contains("rmse"));
 }
 
 TEST(StatsTest, WrapsAngles) {

@@ -227,45 +227,43 @@ namespace {
 
 Json GroupToJson(const ErrorGroup& g, const std::string& why_empty, bool has_scale_data,
                  const std::string& scale_reason) {
-  Json j = Json::Object();
-  j.Set("horizontal_m", StatsToJson(g.horizontal_m, "m", why_empty));
-  j.Set("vertical_abs_m", StatsToJson(g.vertical_abs_m, "m", why_empty));
-  j.Set("vertical_bias_m", g.vertical_signed_m.count ? Json(g.vertical_signed_m.mean) : Json());
-  j.Set("heading_abs_deg",
-        StatsToJson(g.heading_abs_deg, "deg",
-                    g.horizontal_m.count ? "no orientation in results" : why_empty));
-  j.Set("scale_abs_pct",
-        StatsToJson(g.scale_abs_pct, "%", has_scale_data ? why_empty : scale_reason));
-  j.Set("scale_bias_pct", g.scale_signed_pct.count ? Json(g.scale_signed_pct.mean) : Json());
+  Json j = Json::object();
+  j["horizontal_m"] = StatsToJson(g.horizontal_m, "m", why_empty);
+  j["vertical_abs_m"] = StatsToJson(g.vertical_abs_m, "m", why_empty);
+  j["vertical_bias_m"] = g.vertical_signed_m.count ? Json(g.vertical_signed_m.mean) : Json();
+  j["heading_abs_deg"] = StatsToJson(
+      g.heading_abs_deg, "deg", g.horizontal_m.count ? "no orientation in results" : why_empty);
+  j["scale_abs_pct"] = StatsToJson(g.scale_abs_pct, "%", has_scale_data ? why_empty : scale_reason);
+  j["scale_bias_pct"] = g.scale_signed_pct.count ? Json(g.scale_signed_pct.mean) : Json();
   return j;
 }
 
 }  // namespace
 
 Json TrajectoryMetricsToJson(const TrajectoryMetrics& m) {
-  Json j = Json::Object();
-  j.Set("rows", m.num_rows);
-  j.Set("truth_frames", m.num_truth_frames);
-  j.Set("rows_without_truth", m.num_without_truth);
-  Json counts = Json::Object();
+  Json j = Json::object();
+  j["rows"] = m.num_rows;
+  j["truth_frames"] = m.num_truth_frames;
+  j["rows_without_truth"] = m.num_without_truth;
+  Json counts = Json::object();
   for (const auto& [name, count] : m.status_counts) {
-    Json c = Json::Object();
-    c.Set("count", count);
-    c.Set("fraction", m.num_rows ? static_cast<double>(count) / m.num_rows : 0.0);
-    counts.Set(name, std::move(c));
+    Json c = Json::object();
+    c["count"] = count;
+    c["fraction"] = m.num_rows ? static_cast<double>(count) / m.num_rows : 0.0;
+    counts[name] = std::move(c);
   }
-  j.Set("status", std::move(counts));
-  j.Set("fraction_localized", m.num_rows ? Json(m.fraction_localized) : Json());
-  j.Set("fraction_with_position", m.num_rows ? Json(m.fraction_with_position) : Json());
+  j["status"] = std::move(counts);
+  j["fraction_localized"] = m.num_rows ? Json(m.fraction_localized) : Json();
+  j["fraction_with_position"] = m.num_rows ? Json(m.fraction_with_position) : Json();
   const bool scale = m.all.scale_abs_pct.count > 0;
   const std::string scale_reason = "no metric_scale in results or no true VO scale";
-  j.Set("all", GroupToJson(m.all, "no scored keyframes", scale, scale_reason));
-  j.Set("LOCALIZED", GroupToJson(m.localized, "no LOCALIZED keyframes", scale, scale_reason));
-  j.Set("PREDICTED", GroupToJson(m.predicted, "no PREDICTED keyframes", scale, scale_reason));
-  j.Set("heading_image_up_keyframes", m.heading_image_up_count);
-  Json notes = Json::Array();
-  for (const auto& n : m.notes) notes.Push(n);
-  j.Set("notes", std::move(notes));
+  j["all"] = GroupToJson(m.all, "no scored keyframes", scale, scale_reason);
+  j["LOCALIZED"] = GroupToJson(m.localized, "no LOCALIZED keyframes", scale, scale_reason);
+  j["PREDICTED"] = GroupToJson(m.predicted, "no PREDICTED keyframes", scale, scale_reason);
+  j["heading_image_up_keyframes"] = m.heading_image_up_count;
+  Json notes = Json::array();
+  for (const auto& n : m.notes) notes.push_back(n);
+  j["notes"] = std::move(notes);
   return j;
 }
 

@@ -12,7 +12,7 @@
 
 #include "common/geo/geodetic.h"
 #include "tests/eval/eval_inputs.h"
-#include "tests/eval/json.h"
+#include "tests/eval/json_io.h"
 #include "tests/eval/stats.h"
 
 namespace geoloc::eval {

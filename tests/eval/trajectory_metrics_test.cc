@@ -150,8 +150,8 @@ TEST_F(TrajectoryMetricsTest, RowsWithoutTruthAreNotScored) {
   EXPECT_EQ(m.num_without_truth, 1u);
   EXPECT_EQ(m.records.size(), 4u);
   const Json j = TrajectoryMetricsToJson(m);
-  EXPECT_EQ(j.Find("rows")->number(), 6);
-  EXPECT_NE(j.Find("all")->Find("scale_abs_pct")->Find("note"), nullptr);  // n/a, not 0
+  EXPECT_EQ(j.at("rows").get<double>(), 6);
+  EXPECT_TRUE(j.at("all").at("scale_abs_pct").contains("note"));  // n/a, not 0
 }
 
 }  // namespace

@@ -1,7 +1,7 @@
 # Integration tests: the real binaries on loopback.
 geoloc_add_library(NAME integration_testing
-  SRCS server_process.cc flight_fixture.cc fly_test_util.cc csv_rows.cc
-  PUBLIC_LINK_LIBS geoloc::proto geoloc::geo gRPC::grpc++ absl::strings opencv_core opencv_imgcodecs opencv_imgproc)
+  SRCS flight_fixture.cc fly_test_util.cc csv_rows.cc
+  PUBLIC_LINK_LIBS geoloc::testing geoloc::util geoloc::proto geoloc::geo GTest::gtest gRPC::grpc++ absl::strings opencv_core opencv_imgcodecs opencv_imgproc)
 set(integration_bins geoloc-server geoloc-map geoloc-client)
 geoloc_add_test(NAME integration/fly_end_to_end SRCS fly_end_to_end_test.cc
   LINK_LIBS geoloc::integration_testing geoloc::db absl::strings LABELS integration)
@@ -15,3 +15,6 @@ add_dependencies(test_integration_shutdown ${integration_bins})
 geoloc_add_test(NAME integration/ortho_flight SRCS ortho_flight_test.cc
   LINK_LIBS geoloc::integration_testing geoloc::geo absl::strings LABELS integration)
 add_dependencies(test_integration_ortho_flight ${integration_bins} geoloc-sim)
+geoloc_add_test(NAME integration/server_logging SRCS server_logging_test.cc
+  LINK_LIBS geoloc::integration_testing LABELS integration)
+add_dependencies(test_integration_server_logging ${integration_bins})

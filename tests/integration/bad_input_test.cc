@@ -9,7 +9,7 @@
 #include "db/database.h"
 #include "geoloc/v1/map.grpc.pb.h"
 #include "tests/integration/fly_test_util.h"
-#include "tests/integration/server_process.h"
+#include "tests/testing/server_process.h"
 
 namespace geoloc::testing {
 namespace {

@@ -1,24 +1,23 @@
-// ReadCsvRows: header line, then one row per non-empty line.
+// ReadCsvRows on the project's RFC 4180 reader.
 #include "tests/integration/csv_rows.h"
 
-#include <fstream>
-
-#include "absl/strings/str_split.h"
+#include "common/util/csv.h"
+#include "gtest/gtest.h"
 
 namespace geoloc::testing {
 
 std::vector<CsvRow> ReadCsvRows(const std::string& path) {
-  std::ifstream in(path);
-  std::string line;
+  absl::StatusOr<CsvTable> table = CsvTable::Read(path);
   std::vector<CsvRow> rows;
-  if (!std::getline(in, line)) return rows;
-  const std::vector<std::string> header = absl::StrSplit(line, ',');
-  while (std::getline(in, line)) {
-    if (line.empty()) continue;
-    const std::vector<std::string> fields =
-        absl::StrSplit(line, absl::MaxSplits(',', header.size() - 1));
+  if (!table.ok()) {
+    ADD_FAILURE() << table.status();
+    return rows;
+  }
+  for (size_t r = 0; r < table->num_rows(); ++r) {
     CsvRow row;
-    for (size_t i = 0; i < header.size() && i < fields.size(); ++i) row[header[i]] = fields[i];
+    for (size_t c = 0; c < table->header().size(); ++c) {
+      row[table->header()[c]] = table->fields(r)[c];
+    }
     rows.push_back(std::move(row));
   }
   return rows;

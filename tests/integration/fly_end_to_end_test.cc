@@ -3,6 +3,8 @@
 // persisted in the store and answered with an honest status.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -11,7 +13,7 @@
 #include "db/database.h"
 #include "tests/integration/flight_fixture.h"
 #include "tests/integration/csv_rows.h"
-#include "tests/integration/server_process.h"
+#include "tests/testing/server_process.h"
 
 namespace geoloc::testing {
 namespace {
@@ -45,6 +47,7 @@ TEST(FlyEndToEnd, EveryKeyframeAckedPersistedAndHonestlyAnswered) {
   const auto poses = ReadCsvRows(results + "/poses.csv");
   ASSERT_EQ(poses.size(), static_cast<size_t>(kFrames)) << fly.output;
   int with_position = 0;
+  double worst_horizontal_m = 0, worst_vertical_m = 0;
   for (size_t i = 0; i < poses.size(); ++i) {
     const auto& row = poses[i];
     EXPECT_EQ(row.at("seq"), std::to_string(i + 1));
@@ -65,8 +68,8 @@ TEST(FlyEndToEnd, EveryKeyframeAckedPersistedAndHonestlyAnswered) {
                                              std::stod(row.at("longitude_deg")),
                                              std::stod(row.at("height_m"))});
     const Eigen::Vector3d truth = FixturePositionInEnu(static_cast<int>(i), kFrames);
-    EXPECT_LT((est - truth).head<2>().norm(), 3.0) << "seq " << i + 1;
-    EXPECT_LT(std::abs(est.z() - truth.z()), 5.0) << "seq " << i + 1;
+    worst_horizontal_m = std::max(worst_horizontal_m, (est - truth).head<2>().norm());
+    worst_vertical_m = std::max(worst_vertical_m, std::abs(est.z() - truth.z()));
     const double cov_ee = std::stod(row.at("cov_ee")), cov_nn = std::stod(row.at("cov_nn"));
     EXPECT_GT(cov_ee, 0);
     EXPECT_GT(cov_nn, 0);
@@ -74,6 +77,13 @@ TEST(FlyEndToEnd, EveryKeyframeAckedPersistedAndHonestlyAnswered) {
   // The L-shaped path makes the VO-to-ENU similarity observable from GNSS: the session must
   // initialise from it before the end of the flight.
   EXPECT_GT(with_position, 0) << fly.output;
+  // Bounds about 1.5x the measured worst errors (printed, and recorded in the test XML).
+  std::printf("measured worst horizontal %.3f m, vertical %.3f m over %d keyframes\n",
+              worst_horizontal_m, worst_vertical_m, with_position);
+  RecordProperty("worst_horizontal_m", std::to_string(worst_horizontal_m));
+  RecordProperty("worst_vertical_m", std::to_string(worst_vertical_m));
+  EXPECT_LT(worst_horizontal_m, 3.0);
+  EXPECT_LT(worst_vertical_m, 5.0);
 
   // The store's view, read back through the real SQLite file after the server exited.
   auto db = OpenDatabase(map, {.read_only = true});

@@ -4,13 +4,14 @@
 // are scored against the simulator's ground truth.
 #include <gtest/gtest.h>
 
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
 
 #include "common/geo/geodetic.h"
 #include "tests/integration/csv_rows.h"
-#include "tests/integration/server_process.h"
+#include "tests/testing/server_process.h"
 
 namespace geoloc::testing {
 namespace {
@@ -68,6 +69,11 @@ TEST(OrthoFlight, SurveyKeyframesAreRegisteredToTheImportedOrthoAndFused) {
   }
   // The ortho fixes must carry the session (GNSS alone cannot initialise a straight line).
   EXPECT_GE(ortho_localized, kFrames / 2) << fly.output;
+  // Bounds about 1.5x the measured figures (printed, and recorded in the test XML).
+  std::printf("measured %d/%d ortho-localized, worst horizontal %.3f m\n", ortho_localized,
+              kFrames, worst_m);
+  RecordProperty("ortho_localized", ortho_localized);
+  RecordProperty("worst_horizontal_m", std::to_string(worst_m));
   EXPECT_LT(worst_m, 3.0);
 
   // Objects: every static vehicle the client was told about lies near its true position.
@@ -89,6 +95,9 @@ TEST(OrthoFlight, SurveyKeyframesAreRegisteredToTheImportedOrthoAndFused) {
     ++scored;
   }
   ASSERT_GT(scored, 0) << "no static object was geolocated";
+  std::printf("measured object mean error %.3f m over %d static objects\n", sum_m / scored,
+              scored);
+  RecordProperty("object_mean_error_m", std::to_string(sum_m / scored));
   EXPECT_LT(sum_m / scored, 1.0) << scored << " objects";
 }
 

@@ -4,7 +4,7 @@ geoloc_add_library(NAME sim
     world_writer.cc trajectory.cc vo_sim.cc gnss_sim.cc detection_sim.cc flight.cc
   PUBLIC_LINK_LIBS geoloc::geo geoloc::geometry geoloc::util opencv_core opencv_imgproc
     opencv_imgcodecs opencv_aruco absl::status absl::statusor absl::strings absl::str_format
-  PRIVATE_LINK_LIBS GDAL::GDAL yaml-cpp Threads::Threads)
+  PRIVATE_LINK_LIBS GDAL::GDAL nlohmann_json::nlohmann_json Threads::Threads)
 
 geoloc_add_executable(NAME geoloc-sim SRCS main.cc LINK_LIBS geoloc::sim)
 

@@ -3,12 +3,11 @@
 
 #include <cmath>
 #include <filesystem>
-#include <fstream>
 #include <map>
-
 #include <opencv2/imgcodecs.hpp>
 
 #include "absl/strings/str_format.h"
+#include "common/util/csv.h"
 #include "common/util/status_macros.h"
 #include "tests/sim/json_writer.h"
 #include "tests/sim/pose_util.h"
@@ -45,51 +44,64 @@ void ApplyProfileDefaults(FlightOptions* o) {
 
 namespace {
 
-absl::Status Write(const fs::path& p, const std::string& s) {
-  std::ofstream f(p, std::ios::binary);
-  f << s;
-  return f ? absl::OkStatus() : absl::InternalError("cannot write " + p.string());
-}
+absl::Status Write(const fs::path& p, const std::string& s) { return WriteTextFile(p.string(), s); }
 
-std::string Json(const FlightOptions& o, const ProfileInfo& info, int frames, const VoTrack& vo,
-                 const World& w) {
-  JsonWriter j(2);
-  j.BeginObject().Field("format", "geoloc-sim-flight/1").Field("profile", o.profile).Field("seed", o.seed)
-      .Field("world", o.world_dir).Field("world_seed", w.options.seed).Field("frames", frames)
-      .Field("frame_interval_s", info.frame_interval_s, 3).Field("speed_mps", info.speed_mps, 3)
-      .Field("camera_tilt_deg_below_horizon", info.tilt_deg, 3).Field("nominal_agl_m", info.nominal_agl_m, 2)
-      .Field("path_length_m", info.length_m, 2).Field("images", o.render)
-      .Field("body_axes", "x forward, y right, z down; attitude aerospace ZYX, yaw clockwise from north");
-  j.Key("vo").BeginObject().Field("scale_drift_pct_per_100m", o.vo.scale_drift_pct_per_100m, 4)
-      .Field("scale_walk_pct_per_sqrt100m", o.vo.scale_walk_pct_per_sqrt100m, 4)
-      .Field("rotation_walk_deg_per_sqrt100m", o.vo.rotation_walk_deg_per_sqrt100m, 4)
-      .Field("translation_noise", o.vo.translation_noise, 4).Field("resets_per_km", o.vo.resets_per_km, 4)
-      .Key("segments").BeginArray();
+std::string FlightJson(const FlightOptions& o, const ProfileInfo& info, int frames,
+                       const VoTrack& vo, const World& w) {
+  Json j = {{"format", "geoloc-sim-flight/1"},
+            {"profile", o.profile},
+            {"seed", o.seed},
+            {"world", o.world_dir},
+            {"world_seed", w.options.seed},
+            {"frames", frames},
+            {"frame_interval_s", info.frame_interval_s},
+            {"speed_mps", info.speed_mps},
+            {"camera_tilt_deg_below_horizon", info.tilt_deg},
+            {"nominal_agl_m", info.nominal_agl_m},
+            {"path_length_m", info.length_m},
+            {"images", o.render},
+            {"body_axes",
+             "x forward, y right, z down; attitude aerospace ZYX, yaw clockwise from north"}};
+  Json segments = Json::array();
   for (const VoSegment& s : vo.segments) {
     const Eigen::Quaterniond& q = s.vo_from_enu.rotation;
-    j.BeginObject().Field("first_frame", s.first_frame).Field("initial_scale", s.vo_from_enu.scale, 6)
-        .Field("drift_sign", s.drift_sign, 0).Key("vo_from_enu_q_wxyz").BeginArray().Value(q.w(), 9)
-        .Value(q.x(), 9).Value(q.y(), 9).Value(q.z(), 9).EndArray().Key("vo_from_enu_t").BeginArray()
-        .Value(s.vo_from_enu.translation.x(), 4).Value(s.vo_from_enu.translation.y(), 4)
-        .Value(s.vo_from_enu.translation.z(), 4).EndArray().EndObject();
+    const Eigen::Vector3d& t = s.vo_from_enu.translation;
+    segments.push_back({{"first_frame", s.first_frame},
+                        {"initial_scale", s.vo_from_enu.scale},
+                        {"drift_sign", s.drift_sign},
+                        {"vo_from_enu_q_wxyz", {q.w(), q.x(), q.y(), q.z()}},
+                        {"vo_from_enu_t", {t.x(), t.y(), t.z()}}});
   }
-  j.EndArray().EndObject();
-  j.Key("gnss").BeginObject().Field("mode", o.gnss.mode).Field("horizontal_noise_m", o.gnss.horizontal_noise_m, 3)
-      .Field("horizontal_bias_m", o.gnss.horizontal_bias_m, 3).Field("vertical_noise_m", o.gnss.vertical_noise_m, 3)
-      .Field("vertical_bias_m", o.gnss.vertical_bias_m, 3).Field("fault_max_m", o.gnss.fault_max_m, 3)
-      .Field("dropout_probability", o.gnss.dropout_probability, 4).Key("denied_frames").BeginArray();
-  for (const auto& [a, b] : o.gnss.denied) j.BeginArray().Value(a).Value(b).EndArray();
-  j.EndArray().EndObject();
+  j["vo"] = {{"scale_drift_pct_per_100m", o.vo.scale_drift_pct_per_100m},
+             {"scale_walk_pct_per_sqrt100m", o.vo.scale_walk_pct_per_sqrt100m},
+             {"rotation_walk_deg_per_sqrt100m", o.vo.rotation_walk_deg_per_sqrt100m},
+             {"translation_noise", o.vo.translation_noise},
+             {"resets_per_km", o.vo.resets_per_km},
+             {"segments", std::move(segments)}};
+  Json denied = Json::array();
+  for (const auto& [first, last] : o.gnss.denied) denied.push_back({first, last});
+  j["gnss"] = {{"mode", o.gnss.mode},
+               {"horizontal_noise_m", o.gnss.horizontal_noise_m},
+               {"horizontal_bias_m", o.gnss.horizontal_bias_m},
+               {"vertical_noise_m", o.gnss.vertical_noise_m},
+               {"vertical_bias_m", o.gnss.vertical_bias_m},
+               {"fault_max_m", o.gnss.fault_max_m},
+               {"dropout_probability", o.gnss.dropout_probability},
+               {"denied_frames", std::move(denied)}};
   const AppearanceOptions& a = o.appearance;
-  j.Key("appearance").BeginObject().Field("season", a.season, 3).Field("gain", a.gain, 3)
-      .Field("gamma", a.gamma, 3).Field("blue_gain", a.blue_gain, 3).Field("green_gain", a.green_gain, 3)
-      .Field("red_gain", a.red_gain, 3).Field("blur_sigma_px", a.blur_sigma_px, 3)
-      .Field("noise_sigma", a.noise_sigma, 3).Field("jpeg_quality", a.jpeg_quality).EndObject();
-  j.Key("detections").BeginObject().Field("box_sigma_px", o.detections.box_sigma_px, 3)
-      .Field("miss_probability", o.detections.miss_probability, 3)
-      .Field("false_positives_per_frame", o.detections.false_positives_per_frame, 3).EndObject();
-  j.EndObject();
-  return j.str() + "\n";
+  j["appearance"] = {{"season", a.season},
+                     {"gain", a.gain},
+                     {"gamma", a.gamma},
+                     {"blue_gain", a.blue_gain},
+                     {"green_gain", a.green_gain},
+                     {"red_gain", a.red_gain},
+                     {"blur_sigma_px", a.blur_sigma_px},
+                     {"noise_sigma", a.noise_sigma},
+                     {"jpeg_quality", a.jpeg_quality}};
+  j["detections"] = {{"box_sigma_px", o.detections.box_sigma_px},
+                     {"miss_probability", o.detections.miss_probability},
+                     {"false_positives_per_frame", o.detections.false_positives_per_frame}};
+  return DumpJson(j, 2);
 }
 
 }  // namespace
@@ -154,8 +166,9 @@ absl::Status RunFlight(const World& w, const FlightOptions& o) {
                           RadToDeg(p.attitude_rad.y()) + att_rng.Normal(0, s), yaw, s);
     std::vector<int> visible;
     for (const Detection& d : SimulateDetections(scene, cam, pose, o.detections, det_rng, &next_false_id, &visible)) {
-      absl::StrAppendFormat(&det_csv, "%.3f,%d,%s,%.2f,%.2f,%.2f,%.2f,%.3f\n", p.t_s, d.track_id, d.class_name,
-                            d.box.x, d.box.y, d.box.x + d.box.width, d.box.y + d.box.height, d.score);
+      absl::StrAppendFormat(&det_csv, "%.3f,%d,%s,%.2f,%.2f,%.2f,%.2f,%.3f\n", p.t_s, d.track_id,
+                            CsvEscape(d.class_name), d.box.x, d.box.y, d.box.x + d.box.width,
+                            d.box.y + d.box.height, d.score);
     }
     for (int vi : visible) seen_frames[vi].push_back(static_cast<int>(i));
     // Map points: scene points on a jittered grid, in the frame's VO frame.
@@ -197,8 +210,9 @@ absl::Status RunFlight(const World& w, const FlightOptions& o) {
     const Vehicle& v = w.vehicles[vi];
     const Eigen::Vector3d e = ground_point(v, times[frames[frames.size() / 2]]);
     const GeodeticPoint g = w.frame.ToGeodetic(e);
-    absl::StrAppendFormat(&obj_csv, "%d,%s,%.9f,%.9f,%.4f,%.4f,%.4f,%.4f,%d\n", v.id, v.class_name, g.latitude_deg,
-                          g.longitude_deg, g.height_m, e.x(), e.y(), e.z(), v.moving ? 1 : 0);
+    absl::StrAppendFormat(&obj_csv, "%d,%s,%.9f,%.9f,%.4f,%.4f,%.4f,%.4f,%d\n", v.id,
+                          CsvEscape(v.class_name), g.latitude_deg, g.longitude_deg, g.height_m,
+                          e.x(), e.y(), e.z(), v.moving ? 1 : 0);
     if (!v.moving) continue;
     for (int f : frames) {
       const Eigen::Vector3d te = ground_point(v, times[f]);
@@ -215,7 +229,7 @@ absl::Status RunFlight(const World& w, const FlightOptions& o) {
   GEOLOC_RETURN_IF_ERROR(Write(dir / "groundtruth.csv", gt_csv));
   GEOLOC_RETURN_IF_ERROR(Write(dir / "objects_truth.csv", obj_csv));
   GEOLOC_RETURN_IF_ERROR(Write(dir / "objects_truth_tracks.csv", tracks_csv));
-  return Write(dir / "flight.json", Json(o, info, static_cast<int>(poses.size()), vo, w));
+  return Write(dir / "flight.json", FlightJson(o, info, static_cast<int>(poses.size()), vo, w));
 }
 
 }  // namespace geoloc::sim

@@ -1,15 +1,19 @@
 // geoloc-sim: generates a synthetic world (reference data + ground truth) and flights over it.
 //   geoloc-sim world --seed N --out WDIR [--size-m 1500] [--gsd-m 0.25] [--origin LAT,LON[,H]]
 //   geoloc-sim flight --world WDIR --profile P --out FDIR [--seed N] [--frames N] [--width W ...]
-// Run without arguments for every flag.
+// `geoloc-sim COMMAND --help` lists every flag. Exit codes: 0 success, 1 failure, 2 usage error.
 #include <chrono>
 #include <cstdio>
-#include <map>
+#include <functional>
+#include <iostream>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
+#include "common/util/cli.h"
 #include "tests/sim/flight.h"
 #include "tests/sim/trajectory.h"
 #include "tests/sim/world_writer.h"
@@ -19,141 +23,160 @@ namespace {
 using geoloc::sim::FlightOptions;
 using geoloc::sim::WorldOptions;
 
-constexpr char kUsage[] =
-    "usage:\n"
-    "  geoloc-sim world --seed N --out WDIR [--size-m 1500] [--gsd-m 0.25] [--origin LAT,LON[,H]]\n"
-    "      [--relief-m 2] [--streetview-spacing-m 40 (0 = none)] [--reference-removed 0.3]\n"
-    "  geoloc-sim flight --world WDIR --profile survey|street|markers|transit|long --out FDIR\n"
-    "      [--seed 1] [--frames N] [--width 640 --height 480] [--no-images] [--supersample 2]\n"
-    "      [--gnss nominal|faulty|off] [--gnss-fault-m 60] [--gnss-denied FIRST:LAST]...\n"
-    "      [--gnss-dropout 0.02] [--scale-drift-pct 2] [--vo-resets-per-km X] [--season 0..1]\n"
-    "      [--jpeg-quality 88] [--no-appearance-gap] [--map-points 80]\n";
-
-int Fail(const std::string& message) {
-  std::fprintf(stderr, "geoloc-sim: %s\n%s", message.c_str(), kUsage);
-  return 2;
-}
-
-bool ParseArgs(int argc, char** argv, std::multimap<std::string, std::string>* flags, std::string* error) {
-  static const std::vector<std::string> kSwitches = {"--no-images", "--no-appearance-gap"};
-  for (int i = 2; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a.rfind("--", 0) != 0) { *error = "unexpected argument " + a; return false; }
-    if (std::find(kSwitches.begin(), kSwitches.end(), a) != kSwitches.end()) {
-      flags->emplace(a, "1");
-      continue;
-    }
-    if (i + 1 >= argc) { *error = "missing value for " + a; return false; }
-    flags->emplace(a, argv[++i]);
-  }
-  return true;
-}
-
-template <typename T>
-bool Get(const std::multimap<std::string, std::string>& f, const std::string& k, T* out, std::string* error) {
-  auto it = f.find(k);
-  if (it == f.end()) return true;
-  bool ok;
-  if constexpr (std::is_same_v<T, double>) ok = absl::SimpleAtod(it->second, out);
-  else if constexpr (std::is_same_v<T, std::string>) { *out = it->second; ok = true; }
-  else ok = absl::SimpleAtoi(it->second, out);
-  if (!ok) *error = "bad value for " + k + ": " + it->second;
-  return ok;
-}
+constexpr char kProgram[] = "geoloc-sim";
 
 double Seconds(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
-int RunWorld(const std::multimap<std::string, std::string>& f) {
-  static const std::vector<std::string> known = {"--seed", "--out", "--size-m", "--gsd-m", "--origin",
-                                                 "--relief-m", "--streetview-spacing-m", "--reference-removed"};
-  for (const auto& [k, v] : f)
-    if (std::find(known.begin(), known.end(), k) == known.end()) return Fail("unknown flag " + k);
-  WorldOptions o;
-  std::string err, out, origin;
-  uint64_t seed = 0;
-  if (!Get(f, "--seed", &seed, &err) || !Get(f, "--out", &out, &err) || !Get(f, "--size-m", &o.size_m, &err) ||
-      !Get(f, "--gsd-m", &o.gsd_m, &err) || !Get(f, "--origin", &origin, &err) ||
-      !Get(f, "--relief-m", &o.relief_m, &err) || !Get(f, "--streetview-spacing-m", &o.streetview_spacing_m, &err) ||
-      !Get(f, "--reference-removed", &o.reference_vehicles_removed, &err))
-    return Fail(err);
-  if (out.empty()) return Fail("world needs --out");
-  o.seed = seed;
-  if (!origin.empty()) {
-    std::vector<std::string> parts = absl::StrSplit(origin, ',');
-    if (parts.size() < 2 || !absl::SimpleAtod(parts[0], &o.origin.latitude_deg) ||
-        !absl::SimpleAtod(parts[1], &o.origin.longitude_deg) ||
-        (parts.size() > 2 && !absl::SimpleAtod(parts[2], &o.origin.height_m)))
-      return Fail("--origin wants LAT,LON[,HEIGHT]");
+// Flight flags override the profile's defaults, which are known only once --profile is parsed:
+// each flag is parsed into its own value and copied onto the options afterwards, if given.
+class Overrides {
+ public:
+  template <typename T>
+  CLI::Option* Add(CLI::App* sub, const std::string& name, T* target, const std::string& help) {
+    auto value = std::make_shared<T>(*target);
+    CLI::Option* option = sub->add_option(name, *value, help)->default_val(*target);
+    apply_.push_back([option, value, target] {
+      if (option->count() > 0) *target = *value;
+    });
+    return option;
   }
+  void Apply() const {
+    for (const auto& f : apply_) f();
+  }
+
+ private:
+  std::vector<std::function<void()>> apply_;
+};
+
+int RunWorld(const WorldOptions& options, const std::string& out) {
   const auto t0 = std::chrono::steady_clock::now();
-  auto world = geoloc::sim::GenerateWorld(o);
-  if (!world.ok()) return Fail(std::string(world.status().message()));
+  auto world = geoloc::sim::GenerateWorld(options);
+  if (!world.ok()) return geoloc::cli::Fail(std::cerr, kProgram, world.status());
   const absl::Status s = geoloc::sim::WriteWorld(*world, out, {});
-  if (!s.ok()) return Fail(std::string(s.message()));
-  std::printf("world %s: %zu buildings, %zu vehicles, %zu markers, %zu landmarks in %.1f s\n", out.c_str(),
-              world->buildings.size(), world->vehicles.size(), world->markers.size(), world->landmarks.size(),
-              Seconds(t0));
+  if (!s.ok()) return geoloc::cli::Fail(std::cerr, kProgram, s);
+  std::printf("world %s: %zu buildings, %zu vehicles, %zu markers, %zu landmarks in %.1f s\n",
+              out.c_str(), world->buildings.size(), world->vehicles.size(),
+              world->markers.size(), world->landmarks.size(), Seconds(t0));
   return 0;
 }
 
-int RunFlightCommand(const std::multimap<std::string, std::string>& f) {
-  static const std::vector<std::string> known = {
-      "--world", "--profile", "--out", "--seed", "--frames", "--width", "--height", "--no-images",
-      "--supersample", "--gnss", "--gnss-fault-m", "--gnss-denied", "--gnss-dropout", "--scale-drift-pct",
-      "--vo-resets-per-km", "--season", "--jpeg-quality", "--no-appearance-gap", "--map-points"};
-  for (const auto& [k, v] : f)
-    if (std::find(known.begin(), known.end(), k) == known.end()) return Fail("unknown flag " + k);
-  FlightOptions o;
-  std::string err;
-  if (!Get(f, "--profile", &o.profile, &err)) return Fail(err);
-  geoloc::sim::ApplyProfileDefaults(&o);
-  if (f.count("--no-appearance-gap")) o.appearance = geoloc::sim::AppearanceOptions();
-  uint64_t seed = o.seed;
-  if (!Get(f, "--world", &o.world_dir, &err) || !Get(f, "--out", &o.out_dir, &err) ||
-      !Get(f, "--seed", &seed, &err) || !Get(f, "--frames", &o.max_frames, &err) ||
-      !Get(f, "--width", &o.width, &err) || !Get(f, "--height", &o.height, &err) ||
-      !Get(f, "--supersample", &o.supersample, &err) || !Get(f, "--gnss", &o.gnss.mode, &err) ||
-      !Get(f, "--gnss-fault-m", &o.gnss.fault_max_m, &err) ||
-      !Get(f, "--gnss-dropout", &o.gnss.dropout_probability, &err) ||
-      !Get(f, "--scale-drift-pct", &o.vo.scale_drift_pct_per_100m, &err) ||
-      !Get(f, "--vo-resets-per-km", &o.vo.resets_per_km, &err) ||
-      !Get(f, "--season", &o.appearance.season, &err) ||
-      !Get(f, "--jpeg-quality", &o.appearance.jpeg_quality, &err) ||
-      !Get(f, "--map-points", &o.map_points_per_frame, &err))
-    return Fail(err);
-  o.seed = seed;
-  o.render = f.count("--no-images") == 0;
-  if (f.count("--gnss-denied")) o.gnss.denied.clear();
-  for (auto [it, end] = f.equal_range("--gnss-denied"); it != end; ++it) {
-    std::vector<std::string> p = absl::StrSplit(it->second, ':');
-    int a, b;
-    if (p.size() != 2 || !absl::SimpleAtoi(p[0], &a) || !absl::SimpleAtoi(p[1], &b))
-      return Fail("--gnss-denied wants FIRST:LAST (0-based frames)");
-    o.gnss.denied.emplace_back(a, b);
-  }
-  if (o.world_dir.empty()) return Fail("flight needs --world");
+int RunFlightCommand(const FlightOptions& o) {
   const auto t0 = std::chrono::steady_clock::now();
   auto options = geoloc::sim::ReadWorldOptions(o.world_dir);
-  if (!options.ok()) return Fail(std::string(options.status().message()));
+  if (!options.ok()) return geoloc::cli::Fail(std::cerr, kProgram, options.status());
   auto world = geoloc::sim::GenerateWorld(*options);
-  if (!world.ok()) return Fail(std::string(world.status().message()));
+  if (!world.ok()) return geoloc::cli::Fail(std::cerr, kProgram, world.status());
   const absl::Status s = geoloc::sim::RunFlight(*world, o);
-  if (!s.ok()) return Fail(std::string(s.message()));
-  std::printf("flight %s (%s) written in %.1f s\n", o.out_dir.c_str(), o.profile.c_str(), Seconds(t0));
+  if (!s.ok()) return geoloc::cli::Fail(std::cerr, kProgram, s);
+  std::printf("flight %s (%s) written in %.1f s\n", o.out_dir.c_str(), o.profile.c_str(),
+              Seconds(t0));
   return 0;
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc < 2) return Fail("missing command");
-  std::multimap<std::string, std::string> flags;
-  std::string error;
-  if (!ParseArgs(argc, argv, &flags, &error)) return Fail(error);
-  const std::string command = argv[1];
-  if (command == "world") return RunWorld(flags);
-  if (command == "flight") return RunFlightCommand(flags);
-  return Fail("unknown command " + command);
+  CLI::App app{"Synthetic worlds (reference data + ground truth) and flights over them.",
+               kProgram};
+  app.require_subcommand(1);
+
+  WorldOptions world;
+  std::string world_out, origin;
+  CLI::App* world_cmd = app.add_subcommand("world", "Generate a world directory");
+  world_cmd->add_option("--seed", world.seed, "World seed")->required();
+  world_cmd->add_option("--out", world_out, "Output directory WDIR")->required();
+  world_cmd->add_option("--size-m", world.size_m, "Side of the square world, metres")
+      ->capture_default_str();
+  world_cmd->add_option("--gsd-m", world.gsd_m, "Orthophoto ground sample distance, metres")
+      ->capture_default_str();
+  world_cmd->add_option("--origin", origin,
+                        "WGS84 origin LAT,LON[,H] (H: ellipsoidal height of the ground, metres)");
+  world_cmd->add_option("--relief-m", world.relief_m, "Terrain amplitude, metres (0 = flat)")
+      ->capture_default_str();
+  world_cmd->add_option("--streetview-spacing-m", world.streetview_spacing_m,
+                        "Street-view image spacing, metres (0 = none)")
+      ->capture_default_str();
+  world_cmd->add_option("--reference-removed", world.reference_vehicles_removed,
+                        "Fraction of parked cars absent at reference time")
+      ->capture_default_str();
+
+  FlightOptions flight;
+  Overrides overrides;
+  bool no_images = false, no_appearance_gap = false;
+  std::vector<std::string> denied;
+  CLI::App* flight_cmd = app.add_subcommand("flight", "Fly a profile over a world directory");
+  flight_cmd->add_option("--world", flight.world_dir, "World directory WDIR")->required();
+  flight_cmd->add_option("--profile", flight.profile, "survey|street|markers|transit|long")
+      ->required();
+  flight_cmd->add_option("--out", flight.out_dir, "Output directory FDIR")->required();
+  // Defaults of a plain FlightOptions; the profile may change some (see ApplyProfileDefaults).
+  overrides.Add(flight_cmd, "--seed", &flight.seed, "Flight seed");
+  overrides.Add(flight_cmd, "--frames", &flight.max_frames, "Keyframes (0 = the whole profile)");
+  overrides.Add(flight_cmd, "--width", &flight.width, "Image width, pixels");
+  overrides.Add(flight_cmd, "--height", &flight.height, "Image height, pixels");
+  flight_cmd->add_flag("--no-images", no_images, "No frames/ (fast, for statistics)");
+  overrides.Add(flight_cmd, "--supersample", &flight.supersample, "Renderer supersampling");
+  overrides.Add(flight_cmd, "--gnss", &flight.gnss.mode, "GNSS mode nominal|faulty|off");
+  overrides.Add(flight_cmd, "--gnss-fault-m", &flight.gnss.fault_max_m,
+                "Faulty GNSS: offset bound per horizontal axis, metres");
+  flight_cmd->add_option("--gnss-denied", denied,
+                         "Frames FIRST:LAST (0-based) without GNSS; repeatable");
+  overrides.Add(flight_cmd, "--gnss-dropout", &flight.gnss.dropout_probability,
+                "Probability of a missing fix");
+  overrides.Add(flight_cmd, "--scale-drift-pct", &flight.vo.scale_drift_pct_per_100m,
+                "VO scale drift, percent per 100 m");
+  overrides.Add(flight_cmd, "--vo-resets-per-km", &flight.vo.resets_per_km,
+                "Expected VO tracking resets per km");
+  overrides.Add(flight_cmd, "--season", &flight.appearance.season,
+                "Vegetation season, 0 summer .. 1 autumn");
+  overrides.Add(flight_cmd, "--jpeg-quality", &flight.appearance.jpeg_quality, "JPEG quality");
+  flight_cmd->add_flag("--no-appearance-gap", no_appearance_gap,
+                       "Keyframes look like the reference (no season / light / camera gap)");
+  overrides.Add(flight_cmd, "--map-points", &flight.map_points_per_frame,
+                "VO map points per keyframe");
+
+  geoloc::cli::AddVersionFlags(app);
+  if (std::optional<int> code = geoloc::cli::Parse(
+          app, std::vector<std::string>(argv + 1, argv + argc), std::cout, std::cerr)) {
+    return *code;
+  }
+
+  if (world_cmd->parsed()) {
+    if (!origin.empty()) {
+      std::vector<std::string> parts = absl::StrSplit(origin, ',');
+      if (parts.size() < 2 || parts.size() > 3 ||
+          !absl::SimpleAtod(parts[0], &world.origin.latitude_deg) ||
+          !absl::SimpleAtod(parts[1], &world.origin.longitude_deg) ||
+          (parts.size() > 2 && !absl::SimpleAtod(parts[2], &world.origin.height_m))) {
+        return geoloc::cli::UsageError(std::cerr, kProgram,
+                                       "--origin wants LAT,LON[,HEIGHT], got '" + origin + "'");
+      }
+    }
+    if (absl::Status s = world.Validate(); !s.ok()) {
+      return geoloc::cli::UsageError(std::cerr, kProgram, s.message());
+    }
+    return RunWorld(world, world_out);
+  }
+
+  geoloc::sim::ApplyProfileDefaults(&flight);
+  if (no_appearance_gap) flight.appearance = geoloc::sim::AppearanceOptions();
+  overrides.Apply();
+  flight.render = !no_images;
+  if (!denied.empty()) flight.gnss.denied.clear();
+  for (const std::string& range : denied) {
+    std::vector<std::string> p = absl::StrSplit(range, ':');
+    int a = 0, b = 0;
+    if (p.size() != 2 || !absl::SimpleAtoi(p[0], &a) || !absl::SimpleAtoi(p[1], &b)) {
+      return geoloc::cli::UsageError(std::cerr, kProgram,
+                                     "--gnss-denied wants FIRST:LAST (0-based frames), got '" +
+                                         range + "'");
+    }
+    flight.gnss.denied.emplace_back(a, b);
+  }
+  if (absl::Status s = flight.Validate(); !s.ok()) {
+    return geoloc::cli::UsageError(std::cerr, kProgram, s.message());
+  }
+  return RunFlightCommand(flight);
 }

@@ -4,14 +4,14 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
-#include <fstream>
-#include <thread>
-
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
-#include <yaml-cpp/yaml.h>
+#include <thread>
 
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "common/geo/crs_transform.h"
+#include "common/util/csv.h"
 #include "common/util/status_macros.h"
 #include "tests/sim/geotiff.h"
 #include "tests/sim/ground_shader.h"
@@ -81,124 +81,134 @@ cv::Point2f UtmPixel(const World& w, const UtmBox& box, const Eigen::Vector3d& e
                      static_cast<float>((box.max_n - u.northing_m) / box.gsd));
 }
 
-void WriteGeo(JsonWriter& j, const World& w, const Eigen::Vector3d& enu) {
+Json Geo(const World& w, const Eigen::Vector3d& enu) {
   const GeodeticPoint g = w.frame.ToGeodetic(enu);
-  j.BeginObject().Field("latitude_deg", g.latitude_deg, 9).Field("longitude_deg", g.longitude_deg, 9)
-      .Field("height_m", g.height_m, 3).Key("enu").BeginArray().Value(enu.x(), 3).Value(enu.y(), 3)
-      .Value(enu.z(), 3).EndArray().EndObject();
+  return {{"latitude_deg", g.latitude_deg},
+          {"longitude_deg", g.longitude_deg},
+          {"height_m", g.height_m},
+          {"enu", {enu.x(), enu.y(), enu.z()}}};
 }
 
-void WritePolygon(JsonWriter& j, const World& w, const std::vector<Eigen::Vector2d>& enu_xy) {
-  j.BeginArray();
+// [[latitude_deg, longitude_deg, east_m, north_m], ...] on the terrain.
+Json Polygon(const World& w, const std::vector<Eigen::Vector2d>& enu_xy) {
+  Json out = Json::array();
   for (const auto& p : enu_xy) {
     const GeodeticPoint g = w.frame.ToGeodetic({p.x(), p.y(), w.terrain.Height(p.x(), p.y())});
-    j.BeginArray().Value(g.latitude_deg, 9).Value(g.longitude_deg, 9).Value(p.x(), 3)
-        .Value(p.y(), 3).EndArray();
+    out.push_back({g.latitude_deg, g.longitude_deg, p.x(), p.y()});
   }
-  j.EndArray();
+  return out;
 }
 
 std::string WorldJson(const World& w, const UtmBox& ortho, int tile_px, const UtmBox& dem) {
-  JsonWriter j(2);
   const WorldOptions& o = w.options;
-  j.BeginObject().Field("format", "geoloc-sim-world/1");
-  j.Key("generator").BeginObject().Field("seed", o.seed).Field("size_m", o.size_m, 3)
-      .Field("gsd_m", o.gsd_m, 4).Field("origin_latitude_deg", o.origin.latitude_deg, 9)
-      .Field("origin_longitude_deg", o.origin.longitude_deg, 9)
-      .Field("origin_height_m", o.origin.height_m, 4).Field("relief_m", o.relief_m, 4)
-      .Field("streetview_spacing_m", o.streetview_spacing_m, 3)
-      .Field("reference_vehicles_removed", o.reference_vehicles_removed, 4).EndObject();
-  j.Key("origin").BeginObject().Field("latitude_deg", o.origin.latitude_deg, 9)
-      .Field("longitude_deg", o.origin.longitude_deg, 9).Field("height_m", o.origin.height_m, 4)
-      .EndObject();
-  j.Field("frame", "ENU at origin (GeographicLib LocalCartesian); heights WGS84 ellipsoidal");
-  j.Field("utm_zone", w.utm_zone).Field("utm_north", w.utm_north)
-      .Field("epsg", UtmEpsg(w.utm_zone, w.utm_north)).Field("size_m", o.size_m, 3)
-      .Field("city_rotation_deg", RadToDeg(w.city_rotation_rad), 6);
-  j.Key("ortho").BeginObject().Field("gsd_m", ortho.gsd, 4).Field("min_easting_m", ortho.min_e, 3)
-      .Field("max_northing_m", ortho.max_n, 3).Field("width_px", ortho.width)
-      .Field("height_px", ortho.height).Field("tile_px", tile_px)
-      .Field("vehicles", "reference-time parked vehicles painted in").EndObject();
-  j.Key("dem").BeginObject().Field("file", "dem.tif").Field("spacing_m", dem.gsd, 3)
-      .Field("heights", "WGS84 ellipsoidal, metres").EndObject();
-  j.Key("roads").BeginArray();
+  Json j = Json::object();
+  j["format"] = "geoloc-sim-world/1";
+  j["generator"] = {{"seed", o.seed},
+                    {"size_m", o.size_m},
+                    {"gsd_m", o.gsd_m},
+                    {"origin_latitude_deg", o.origin.latitude_deg},
+                    {"origin_longitude_deg", o.origin.longitude_deg},
+                    {"origin_height_m", o.origin.height_m},
+                    {"relief_m", o.relief_m},
+                    {"streetview_spacing_m", o.streetview_spacing_m},
+                    {"reference_vehicles_removed", o.reference_vehicles_removed}};
+  j["origin"] = {{"latitude_deg", o.origin.latitude_deg},
+                 {"longitude_deg", o.origin.longitude_deg},
+                 {"height_m", o.origin.height_m}};
+  j["frame"] = "ENU at origin (GeographicLib LocalCartesian); heights WGS84 ellipsoidal";
+  j["utm_zone"] = w.utm_zone;
+  j["utm_north"] = w.utm_north;
+  j["epsg"] = UtmEpsg(w.utm_zone, w.utm_north);
+  j["size_m"] = o.size_m;
+  j["city_rotation_deg"] = RadToDeg(w.city_rotation_rad);
+  j["ortho"] = {{"gsd_m", ortho.gsd},
+                {"min_easting_m", ortho.min_e},
+                {"max_northing_m", ortho.max_n},
+                {"width_px", ortho.width},
+                {"height_px", ortho.height},
+                {"tile_px", tile_px},
+                {"vehicles", "reference-time parked vehicles painted in"}};
+  j["dem"] = {
+      {"file", "dem.tif"}, {"spacing_m", dem.gsd}, {"heights", "WGS84 ellipsoidal, metres"}};
+  Json& roads_json = j["roads"] = Json::array();
   for (int axis = 0; axis < 2; ++axis) {
     const auto& roads = axis == 0 ? w.roads_x : w.roads_y;
     for (size_t i = 0; i < roads.size(); ++i) {
       const double e = 1.5 * w.half_m();
       const Eigen::Vector2d a = axis == 0 ? Eigen::Vector2d(roads[i].pos_m, -e) : Eigen::Vector2d(-e, roads[i].pos_m);
       const Eigen::Vector2d b = axis == 0 ? Eigen::Vector2d(roads[i].pos_m, e) : Eigen::Vector2d(e, roads[i].pos_m);
-      j.BeginObject().Field("id", static_cast<int>(axis * 1000 + i)).Field("width_m", roads[i].width_m, 2);
-      j.Key("centerline");
-      WritePolygon(j, w, {w.FromCity(a), w.FromCity(b)});
-      j.EndObject();
+      roads_json.push_back({{"id", static_cast<int>(axis * 1000 + i)},
+                            {"width_m", roads[i].width_m},
+                            {"centerline", Polygon(w, {w.FromCity(a), w.FromCity(b)})}});
     }
   }
-  j.EndArray();
-  j.Key("areas").BeginArray();
+  Json& areas = j["areas"] = Json::array();
   for (const Block& b : w.blocks) {
     if (b.type == BlockType::kOutside) continue;
-    j.BeginObject().Field("type", BlockTypeName(b.type)).Key("polygon");
-    WritePolygon(j, w, {w.FromCity(b.min_city), w.FromCity({b.max_city.x(), b.min_city.y()}),
-                        w.FromCity(b.max_city), w.FromCity({b.min_city.x(), b.max_city.y()})});
-    j.EndObject();
+    areas.push_back(
+        {{"type", BlockTypeName(b.type)},
+         {"polygon",
+          Polygon(w, {w.FromCity(b.min_city), w.FromCity({b.max_city.x(), b.min_city.y()}),
+                      w.FromCity(b.max_city), w.FromCity({b.min_city.x(), b.max_city.y()})})}});
   }
-  j.EndArray();
   static const char* roofs[] = {"gravel", "tiles", "membrane", "green", "helipad"};
-  j.Key("buildings").BeginArray();
+  Json& buildings = j["buildings"] = Json::array();
   for (const Building& b : w.buildings) {
     const auto fp = w.Footprint(b);
     const Eigen::Vector2d c = w.FromCity(0.5 * (b.min_city + b.max_city));
-    j.BeginObject().Field("id", b.id).Field("height_m", b.height_m, 2)
-        .Field("ground_height_m", w.frame.ToGeodetic({c.x(), c.y(), b.top_z - b.height_m}).height_m, 3)
-        .Field("roof_height_m", w.frame.ToGeodetic({c.x(), c.y(), b.top_z}).height_m, 3)
-        .Field("roof", roofs[static_cast<int>(b.roof)]).Field("shops", b.shops).Key("footprint");
-    WritePolygon(j, w, {fp.begin(), fp.end()});
-    j.EndObject();
+    buildings.push_back(
+        {{"id", b.id},
+         {"height_m", b.height_m},
+         {"ground_height_m", w.frame.ToGeodetic({c.x(), c.y(), b.top_z - b.height_m}).height_m},
+         {"roof_height_m", w.frame.ToGeodetic({c.x(), c.y(), b.top_z}).height_m},
+         {"roof", roofs[static_cast<int>(b.roof)]},
+         {"shops", b.shops},
+         {"footprint", Polygon(w, {fp.begin(), fp.end()})}});
   }
-  j.EndArray();
-  j.Key("vehicles").BeginArray();
+  Json& vehicles = j["vehicles"] = Json::array();
   for (const Vehicle& v : w.vehicles) {
     if (!w.InWorld(v.start_xy, 90) && !v.moving) continue;
-    j.BeginObject().Field("id", v.id).Field("class_name", v.class_name).Field("moving", v.moving)
-        .Field("in_reference", v.in_reference).Field("length_m", v.length_m, 2)
-        .Field("width_m", v.width_m, 2).Field("height_m", v.height_m, 2)
-        .Field("heading_deg", RadToDeg(YawOfDirection(v.dir)), 4);
-    j.Key(v.moving ? "track_start" : "position");
-    WriteGeo(j, w, {v.start_xy.x(), v.start_xy.y(), w.terrain.Height(v.start_xy.x(), v.start_xy.y())});
+    Json vj = {{"id", v.id},
+               {"class_name", v.class_name},
+               {"moving", v.moving},
+               {"in_reference", v.in_reference},
+               {"length_m", v.length_m},
+               {"width_m", v.width_m},
+               {"height_m", v.height_m},
+               {"heading_deg", RadToDeg(YawOfDirection(v.dir))}};
+    vj[v.moving ? "track_start" : "position"] =
+        Geo(w, {v.start_xy.x(), v.start_xy.y(), w.terrain.Height(v.start_xy.x(), v.start_xy.y())});
     if (v.moving) {
-      j.Field("speed_mps", v.speed_mps, 3).Field("track_length_m", v.track_length_m, 3)
-          .Field("phase_m", v.phase_m, 3)
-          .Field("motion", "position(t) = track_start + dir * fmod(phase + speed * t, length)");
+      vj["speed_mps"] = v.speed_mps;
+      vj["track_length_m"] = v.track_length_m;
+      vj["phase_m"] = v.phase_m;
+      vj["motion"] = "position(t) = track_start + dir * fmod(phase + speed * t, length)";
     }
-    j.EndObject();
+    vehicles.push_back(std::move(vj));
   }
-  j.EndArray();
-  j.Key("markers").BeginArray();
+  Json& markers = j["markers"] = Json::array();
   for (const Marker& m : w.markers) {
-    j.BeginObject().Field("id", m.id).Field("dictionary", "DICT_4X4_50").Field("size_m", m.size_m, 3)
-        .Field("role", m.role).Field("yaw_deg_ccw_from_east", RadToDeg(m.yaw_rad), 6).Key("center");
-    WriteGeo(j, w, m.center_enu);
-    j.EndObject();
+    markers.push_back({{"id", m.id},
+                       {"dictionary", "DICT_4X4_50"},
+                       {"size_m", m.size_m},
+                       {"role", m.role},
+                       {"yaw_deg_ccw_from_east", RadToDeg(m.yaw_rad)},
+                       {"center", Geo(w, m.center_enu)}});
   }
-  j.EndArray();
-  j.Key("landmarks").BeginArray();
+  Json& landmarks = j["landmarks"] = Json::array();
   for (const Landmark& l : w.landmarks) {
-    j.BeginObject().Field("id", l.id).Field("name", l.name).Field("kind", l.kind)
-        .Field("radius_m", l.radius_m, 2).Field("template", "landmarks/" + l.name + ".png").Key("center");
-    WriteGeo(j, w, l.center_enu);
-    j.EndObject();
+    landmarks.push_back({{"id", l.id},
+                         {"name", l.name},
+                         {"kind", l.kind},
+                         {"radius_m", l.radius_m},
+                         {"template", "landmarks/" + l.name + ".png"},
+                         {"center", Geo(w, l.center_enu)}});
   }
-  j.EndArray();
-  j.EndObject();
-  return j.str() + "\n";
+  return DumpJson(j, 2);
 }
 
 absl::Status WriteText(const fs::path& path, const std::string& text) {
-  std::ofstream f(path, std::ios::binary);
-  f << text;
-  if (!f) return absl::InternalError("cannot write " + path.string());
-  return absl::OkStatus();
+  return WriteTextFile(path.string(), text);
 }
 
 double SurfaceZ(const World& w, const Eigen::Vector2d& p) {
@@ -353,8 +363,8 @@ absl::Status WriteWorld(const World& w, const std::string& dir_str, const WorldW
         GEOLOC_ASSIGN_OR_RETURN(GeodeticPoint g, FromUtm(up));
         const Eigen::Vector3d e = w.frame.ToEnu(g);
         g.height_m = w.frame.ToGeodetic({e.x(), e.y(), SurfaceZ(w, e.head<2>())}).height_m;
-        absl::StrAppendFormat(&gcps, "%s,%.3f,%.3f,%.9f,%.9f,%.3f\n", l.name, u, v, g.latitude_deg,
-                              g.longitude_deg, g.height_m);
+        absl::StrAppendFormat(&gcps, "%s,%.3f,%.3f,%.9f,%.9f,%.3f\n", CsvEscape(l.name), u, v,
+                              g.latitude_deg, g.longitude_deg, g.height_m);
       }
     }
   }
@@ -364,23 +374,28 @@ absl::Status WriteWorld(const World& w, const std::string& dir_str, const WorldW
 }
 
 absl::StatusOr<WorldOptions> ReadWorldOptions(const std::string& world_dir) {
+  const std::string path = (fs::path(world_dir) / "world.json").string();
+  GEOLOC_ASSIGN_OR_RETURN(const std::string text, ReadTextFile(path));
   try {
-    const YAML::Node root = YAML::LoadFile((fs::path(world_dir) / "world.json").string());
-    const YAML::Node g = root["generator"];
-    if (!g) return absl::InvalidArgumentError("world.json has no generator object");
+    const Json root = Json::parse(text);
+    if (!root.contains("generator")) {
+      return absl::InvalidArgumentError(path + " has no generator object");
+    }
+    const Json& g = root.at("generator");
     WorldOptions o;
-    o.seed = g["seed"].as<uint64_t>();
-    o.size_m = g["size_m"].as<double>();
-    o.gsd_m = g["gsd_m"].as<double>();
-    o.origin = {g["origin_latitude_deg"].as<double>(), g["origin_longitude_deg"].as<double>(),
-                g["origin_height_m"].as<double>()};
-    o.relief_m = g["relief_m"].as<double>();
-    o.streetview_spacing_m = g["streetview_spacing_m"].as<double>();
-    o.reference_vehicles_removed = g["reference_vehicles_removed"].as<double>();
+    o.seed = g.at("seed").get<uint64_t>();
+    o.size_m = g.at("size_m").get<double>();
+    o.gsd_m = g.at("gsd_m").get<double>();
+    o.origin = {g.at("origin_latitude_deg").get<double>(),
+                g.at("origin_longitude_deg").get<double>(), g.at("origin_height_m").get<double>()};
+    o.relief_m = g.at("relief_m").get<double>();
+    o.streetview_spacing_m = g.at("streetview_spacing_m").get<double>();
+    o.reference_vehicles_removed = g.at("reference_vehicles_removed").get<double>();
     GEOLOC_RETURN_IF_ERROR(o.Validate());
     return o;
-  } catch (const YAML::Exception& e) {
-    return absl::InvalidArgumentError(absl::StrCat("cannot read world.json in ", world_dir, ": ", e.what()));
+  } catch (const Json::exception& e) {
+    // parse_error, missing key (out_of_range) or wrong type (type_error), with nlohmann's detail.
+    return absl::InvalidArgumentError(absl::StrCat("cannot read ", path, ": ", e.what()));
   }
 }
 

@@ -1,0 +1,222 @@
+// Live (causal) fusion quality, issue 10 items 0-2 (LABELS slow): the first answer per keyframe
+// as a drone navigates on it, next to the smoothed trajectory; live answers independent of the
+// replay speed; GNSS denial (error over distance, 95 % coverage); NEES of the live covariances;
+// a straight start with and without gravity. Figures are printed ("measured ...") and asserted
+// against the issue's goals.
+// Run: ctest --test-dir build -R fusion/live -V
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <string>
+
+#include "absl/strings/str_format.h"
+#include "engine/fusion/session_fusion.h"
+#include "tests/testing/data_dir.h"
+#include "tests/testing/fusion_evaluation.h"
+
+namespace geoloc::fusion_testing {
+namespace {
+
+constexpr char kKittiSet[] = "trajectories_vo_slam/kitti_odom_eval";
+
+void Report(const std::string& name, double measured, double bound) {
+  ::testing::Test::RecordProperty(name, std::to_string(measured));
+  std::printf("measured %s = %.4g (goal %.4g)\n", name.c_str(), measured, bound);
+}
+void ExpectAtMost(const std::string& name, double measured, double bound) {
+  Report(name, measured, bound);
+  EXPECT_LE(measured, bound) << name;
+}
+void ExpectAtLeast(const std::string& name, double measured, double bound) {
+  Report(name, measured, bound);
+  EXPECT_GE(measured, bound) << name;
+}
+
+void PrintRows(const std::string& title, const SyntheticFlight& flight, const RunResult& r,
+               int first = 0, int last = -1) {
+  std::printf("\n== %s\n%-34s %6s %7s %8s %7s %7s %11s %5s %6s %5s\n", title.c_str(), "answer",
+              "rmse_m", "max_m", "head_deg", "scl_med", "scl_p90", "posed/all", "loc", "nees",
+              "cov95");
+  auto row = [&](const std::string& name, const std::vector<FusedPose>& poses) {
+    const ConsistencyStats c = ComputeConsistency(flight, poses, first, last);
+    std::printf("%s %6.2f %5.2f\n", FormatRow(name, ComputeErrors(flight, poses, first, last)).c_str(),
+                c.nees_mean, c.coverage_95);
+  };
+  row("live (first answer per keyframe)", r.live);
+  row("smoothed (after the last Optimize)", r.final);
+}
+
+// Live answers of two runs are the same numbers (not merely close).
+int CountDifferentLive(const RunResult& a, const RunResult& b) {
+  int different = 0;
+  for (size_t k = 0; k < a.live.size() && k < b.live.size(); ++k) {
+    const FusedPose& p = a.live[k];
+    const FusedPose& q = b.live[k];
+    different += p.state != q.state || p.enu_from_cam.translation != q.enu_from_cam.translation ||
+                 p.position_covariance != q.position_covariance;
+  }
+  return different + static_cast<int>(a.live.size() != b.live.size());
+}
+
+absl::StatusOr<SyntheticFlight> KittiWithGnss(int denial_first, double denial_m) {
+  const auto kitti = testing::RealDataDir(kKittiSet);
+  if (!kitti) return absl::NotFoundError(testing::RealDataMissing(kKittiSet));
+  FixOptions no_fixes;  // fusion alone: an empty map, GNSS in the keyframes, no IMU
+  no_fixes.fraction = 0;
+  no_fixes.tilt_sigma_deg = 0;
+  absl::StatusOr<SyntheticFlight> flight =
+      LoadKittiFlight((*kitti / "gt_poses/09.txt").string(),
+                      (*kitti / "example_0_mono_7dof/09.txt").string(), 1, no_fixes, 9);
+  if (!flight.ok()) return flight.status();
+  GnssOptions gnss;
+  gnss.every_n = 3;
+  gnss.horizontal_sigma_m = 2;
+  gnss.vertical_sigma_m = 3;
+  if (denial_first >= 0) {
+    gnss.denial_first = denial_first;
+    gnss.denial_last = denial_first;
+    const double start = flight->distance_m[denial_first];
+    while (gnss.denial_last + 1 < static_cast<int>(flight->keyframes.size()) &&
+           flight->distance_m[gnss.denial_last] - start < denial_m) {
+      ++gnss.denial_last;
+    }
+  }
+  SimulateGnss(gnss, 9, &*flight);
+  return flight;
+}
+
+TEST(LiveFusion, Kitti09GnssEveryThirdKeyframe) {
+  absl::StatusOr<SyntheticFlight> flight = KittiWithGnss(-1, 0);
+  if (!flight.ok()) GTEST_SKIP() << flight.status();
+  std::printf("\nKITTI 09: %zu keyframes (10 Hz), %.0f m, monocular VO, GNSS every 3rd, 2 m\n",
+              flight->keyframes.size(), flight->distance_m.back());
+  RunOptions inline_run;  // Optimize as soon as due: a slow (real-time) stream
+  inline_run.optimize_every = 1;
+  RunOptions fast_run;  // Optimize on a background thread, keyframes as fast as possible
+  fast_run.background_optimize = true;
+  const RunResult slow = RunFlight(*flight, FusionOptions(), inline_run);
+  const RunResult fast = RunFlight(*flight, FusionOptions(), fast_run);
+  PrintRows("KITTI 09, GNSS every 3rd keyframe, Optimize inline (slow stream)", *flight, slow);
+  PrintRows("KITTI 09, GNSS every 3rd keyframe, Optimize in background (fast replay)", *flight,
+            fast);
+  const int different = CountDifferentLive(slow, fast);
+  std::printf("live answers that differ between the two replays: %d of %zu\n", different,
+              slow.live.size());
+  ExpectAtMost("kitti09_gnss_live_rmse_m", ComputeErrors(*flight, slow.live).rmse_m, 0.7);
+  ExpectAtMost("kitti09_gnss_live_fast_rmse_m", ComputeErrors(*flight, fast.live).rmse_m, 0.7);
+  ExpectAtMost("kitti09_gnss_smoothed_rmse_m", ComputeErrors(*flight, slow.final).rmse_m, 0.5);
+  const ConsistencyStats c = ComputeConsistency(*flight, slow.live);
+  ExpectAtMost("kitti09_gnss_live_nees", c.nees_mean, 6.0);
+  ExpectAtLeast("kitti09_gnss_live_nees_lower", c.nees_mean, 1.5);
+  EXPECT_EQ(different, 0);
+}
+
+TEST(LiveFusion, Kitti09GnssDenial230m) {
+  absl::StatusOr<SyntheticFlight> probe = KittiWithGnss(-1, 0);
+  if (!probe.ok()) GTEST_SKIP() << probe.status();
+  const int first = static_cast<int>(probe->keyframes.size()) / 2;
+  absl::StatusOr<SyntheticFlight> flight = KittiWithGnss(first, 230);
+  ASSERT_TRUE(flight.ok());
+  int last_gnss = first - 1;
+  while (!flight->keyframes[last_gnss].gnss) --last_gnss;
+  int end = first;
+  while (end < static_cast<int>(flight->keyframes.size()) && !flight->keyframes[end].gnss) ++end;
+  const int gap_end = end - 1;  // the last keyframe without GNSS
+  RunOptions run;
+  run.optimize_every = 1;
+  const RunResult r = RunFlight(*flight, FusionOptions(), run);
+  const double since_fix = flight->distance_m[gap_end] - flight->distance_m[last_gnss];
+  std::printf("\nKITTI 09 GNSS denial: keyframes %d..%d, %.0f m since the last fix\n", first,
+              gap_end, since_fix);
+  PrintRows("KITTI 09, inside the denial stretch", *flight, r, first, end);
+  std::printf("  d_since_fix_m live_err_m live_sigma_m smoothed_err_m state\n");
+  for (int k = first; k < end; k += 25) {
+    std::printf("  %8.0f %10.2f %11.2f %12.2f  %s\n",
+                flight->distance_m[k] - flight->distance_m[last_gnss],
+                PositionError(*flight, r.live[k], k),
+                std::sqrt(r.live[k].position_covariance.trace()),
+                PositionError(*flight, r.final[k], k), PoseStateName(r.live[k].state));
+  }
+  const double end_error = PositionError(*flight, r.live[gap_end], gap_end);
+  const ConsistencyStats c = ComputeConsistency(*flight, r.live, first, end);
+  std::printf("live error at the gap end %.2f m = %.2f %% of %.0f m; 95%% coverage 3D %.2f, "
+              "horizontal %.2f\n",
+              end_error, 100 * end_error / since_fix, since_fix, c.coverage_95, c.coverage_95_2d);
+  ExpectAtMost("kitti09_denial_gap_end_error_pct", 100 * end_error / since_fix, 3.0);
+  ExpectAtLeast("kitti09_denial_coverage95_2d", c.coverage_95_2d, 0.9);
+  ExpectAtMost("kitti09_denial_smoothed_rmse_m",
+               ComputeErrors(*flight, r.final, first, end).rmse_m, 2.0);
+}
+
+TEST(LiveFusion, StreetFlight2km) {
+  const SyntheticFlight flight = MakeStreetFlight(StreetFlightOptions());
+  RunOptions run;
+  run.optimize_every = 1;
+  const RunResult r = RunFlight(flight, FusionOptions(), run);
+  RunOptions fast_run;
+  fast_run.background_optimize = true;
+  const RunResult fast = RunFlight(flight, FusionOptions(), fast_run);
+  PrintRows("synthetic 2 km street flight, 30% fixes 1-3 m, Optimize inline", flight, r);
+  PrintRows("synthetic 2 km street flight, Optimize in background", flight, fast);
+  const int different = CountDifferentLive(r, fast);
+  std::printf("live answers that differ between the two replays: %d of %zu\n", different,
+              r.live.size());
+  ExpectAtMost("street2km_live_rmse_m", ComputeErrors(flight, r.live).rmse_m, 1.5);
+  ExpectAtMost("street2km_smoothed_rmse_m", ComputeErrors(flight, r.final).rmse_m, 0.75);
+  const ConsistencyStats c = ComputeConsistency(flight, r.live);
+  ExpectAtMost("street2km_live_nees", c.nees_mean, 6.0);
+  ExpectAtLeast("street2km_live_nees_lower", c.nees_mean, 1.5);
+  EXPECT_EQ(different, 0);
+}
+
+// The first street is 400 m straight; GNSS (every 3rd keyframe) only, no registration fixes.
+SyntheticFlight StraightStart(bool attitude) {
+  StreetFlightOptions o;
+  o.length_m = 900;
+  o.first_straight_m = 400;
+  o.wobble_deg = 0;
+  o.fixes.fraction = 0;
+  o.fixes.tilt_sigma_deg = attitude ? 0.5 : 0;
+  o.gnss.every_n = 3;
+  return MakeStreetFlight(o);
+}
+
+TEST(LiveFusion, StraightStartWithGravityInitializesOnTheStraight) {
+  const SyntheticFlight flight = StraightStart(true);
+  const RunResult r = RunFlight(flight, FusionOptions());
+  int straight = 0;  // keyframes on the first street
+  while (flight.distance_m[straight] < 390) ++straight;
+  PrintRows("straight start (400 m), GNSS + gravity", flight, r);
+  const ErrorStats live = ComputeErrors(flight, r.live, 20, straight);
+  const ErrorStats final = ComputeErrors(flight, r.final);
+  std::printf("live on the straight after 20 keyframes: %d of %d posed, RMSE %.2f m\n",
+              live.count, straight - 20, live.rmse_m);
+  EXPECT_EQ(live.not_initialized, 0);
+  EXPECT_EQ(final.not_initialized, 0);
+  ExpectAtMost("straight_gravity_live_rmse_m", live.rmse_m, 3.0);
+  ExpectAtMost("straight_gravity_final_rmse_m", final.rmse_m, 1.5);
+}
+
+TEST(LiveFusion, StraightStartWithoutGravityAnswersThePosition) {
+  const SyntheticFlight flight = StraightStart(false);
+  const RunResult r = RunFlight(flight, FusionOptions());
+  int straight = 0;
+  while (flight.distance_m[straight] < 390) ++straight;
+  PrintRows("straight start (400 m), GNSS only", flight, r);
+  const ErrorStats live = ComputeErrors(flight, r.live, 20, straight);
+  const ErrorStats final = ComputeErrors(flight, r.final);
+  std::printf("live on the straight after 20 keyframes: %d of %d posed, RMSE %.2f m\n",
+              live.count, straight - 20, live.rmse_m);
+  EXPECT_EQ(live.not_initialized, 0);
+  EXPECT_EQ(final.not_initialized, 0);
+  ExpectAtMost("straight_no_gravity_live_rmse_m", live.rmse_m, 3.0);
+  ExpectAtMost("straight_no_gravity_final_rmse_m", final.rmse_m, 1.5);
+  // The position is answered; the covariance stays honest on the straight.
+  const ConsistencyStats c = ComputeConsistency(flight, r.live, 20, straight);
+  ExpectAtLeast("straight_no_gravity_live_coverage95", c.coverage_95, 0.8);
+}
+
+}  // namespace
+}  // namespace geoloc::fusion_testing

@@ -1,0 +1,299 @@
+// SessionFusion end to end on short synthetic flights: honest states before and after
+// initialisation, input validation, order independence of fixes, VO resets, GNSS-only start,
+// outlier rejection, a fix-free stretch, and Optimize() running concurrently.
+#include "engine/fusion/session_fusion.h"
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cstdio>
+#include <random>
+#include <string>
+#include <thread>
+
+#include "tests/testing/fusion_evaluation.h"
+
+namespace geoloc {
+namespace {
+
+using fusion_testing::ComputeErrors;
+using fusion_testing::ErrorStats;
+using fusion_testing::RunFlight;
+using fusion_testing::RunOptions;
+using fusion_testing::RunResult;
+using fusion_testing::StreetFlightOptions;
+using fusion_testing::SyntheticFlight;
+
+// Asserts a measured figure against its bound and records it (RecordProperty: the ctest log
+// and --gtest_output=xml), so the next reader sees how close to the bound the code runs. The
+// bounds are about 1.5x the figures measured when they were set (in the comment beside each).
+void ExpectAtMost(const std::string& name, double measured, double bound) {
+  ::testing::Test::RecordProperty(name, std::to_string(measured));
+  std::printf("measured %s = %.4g (bound %.4g)\n", name.c_str(), measured, bound);
+  EXPECT_LE(measured, bound) << name;
+}
+
+SyntheticFlight ShortFlight(double length_m = 600, uint64_t seed = 11) {
+  StreetFlightOptions o;
+  o.length_m = length_m;
+  o.seed = seed;
+  return fusion_testing::MakeStreetFlight(o);
+}
+
+TEST(SessionFusion, NotInitializedUntilEnoughFixesThenLocalized) {
+  const SyntheticFlight f = ShortFlight(200);
+  SessionFusion fusion{FusionOptions()};
+  for (int k = 0; k < 20; ++k) {
+    const absl::StatusOr<FusedPose> p = fusion.AddKeyframe(f.keyframes[k]);
+    ASSERT_TRUE(p.ok());
+    EXPECT_EQ(p->state, PoseState::kNotInitialized);
+    EXPECT_FALSE(p->reason.empty());
+    EXPECT_EQ(p->metric_scale, 0);
+  }
+  // Two fixes are not enough (no scale + rotation from two points without orientation).
+  for (int k : {0, 19}) {
+    Fix fix;
+    fix.seq = f.keyframes[k].seq;
+    fix.position_in_enu = f.enu_from_cam[k].translation;
+    ASSERT_TRUE(fusion.AddFix(fix).ok());
+  }
+  EXPECT_EQ(fusion.LatestPose()->state, PoseState::kNotInitialized);
+  for (int k = 20; k < f.keyframes.size(); ++k) {
+    ASSERT_TRUE(fusion.AddKeyframe(f.keyframes[k]).ok());
+    if (k % 4 == 0) {
+      Fix fix;
+      fix.seq = f.keyframes[k].seq;
+      fix.position_in_enu = f.enu_from_cam[k].translation;
+      ASSERT_TRUE(fusion.AddFix(fix).ok());
+    }
+  }
+  fusion.Optimize();
+  const FusedPose last = *fusion.LatestPose();
+  EXPECT_EQ(last.state, PoseState::kLocalized) << last.reason;
+  EXPECT_GT(last.fix_count, 10u);
+  EXPECT_EQ(last.last_fix_source, FixSource::kOrtho);
+  ExpectAtMost("last_position_error_m",  // measured 0.33 m
+               (last.enu_from_cam.translation - f.enu_from_cam.back().translation).norm(), 0.5);
+  ExpectAtMost("last_scale_error",  // measured 0.0080
+               std::abs(last.metric_scale / f.true_metric_scale.back() - 1), 0.012);
+  EXPECT_GT(last.position_covariance.determinant(), 0);
+  EXPECT_GT(last.heading_sigma_deg, 0);
+  EXPECT_TRUE(fusion.Optimize().empty());  // nothing new
+}
+
+TEST(SessionFusion, RejectsBadInput) {
+  EXPECT_FALSE(SessionFusion::Create([] {
+                 FusionOptions o;
+                 o.sliding_window_keyframes = 0;
+                 return o;
+               }())
+                   .ok());
+  const SyntheticFlight f = ShortFlight(50);
+  SessionFusion fusion{FusionOptions()};
+  ASSERT_TRUE(fusion.AddKeyframe(f.keyframes[1]).ok());
+  EXPECT_EQ(fusion.AddKeyframe(f.keyframes[0]).status().code(), absl::StatusCode::kInvalidArgument);
+  KeyframeInput nan = f.keyframes[2];
+  nan.vo_from_cam.translation.x() = NAN;
+  EXPECT_EQ(fusion.AddKeyframe(nan).status().code(), absl::StatusCode::kInvalidArgument);
+  Fix fix;
+  fix.seq = 999999;
+  EXPECT_EQ(fusion.AddFix(fix).code(), absl::StatusCode::kInvalidArgument);  // unknown seq
+  fix.seq = f.keyframes[1].seq;
+  fix.covariance << 1, 2, 0, 2, 1, 0, 0, 0, 1;  // indefinite
+  EXPECT_EQ(fusion.AddFix(fix).code(), absl::StatusCode::kInvalidArgument);
+  fix.covariance = Eigen::Matrix3d::Identity();
+  fix.covariance(0, 1) = 0.5;  // not symmetric
+  EXPECT_EQ(fusion.AddFix(fix).code(), absl::StatusCode::kInvalidArgument);
+  fix.covariance = Eigen::Matrix3d::Identity();
+  fix.enu_from_cam = Eigen::Quaterniond(2, 0, 0, 0);
+  EXPECT_EQ(fusion.AddFix(fix).code(), absl::StatusCode::kInvalidArgument);
+  fix.enu_from_cam.reset();
+  EXPECT_TRUE(fusion.AddFix(fix).ok());
+  EXPECT_EQ(fusion.size(), 1u);
+  EXPECT_EQ(fusion.PoseOf(12345).status().code(), absl::StatusCode::kNotFound);
+}
+
+TEST(SessionFusion, OutOfOrderFixesGiveTheInOrderResult) {
+  const SyntheticFlight f = ShortFlight(500);
+  for (FusionMethod method : {FusionMethod::kPoseGraph, FusionMethod::kPaperScale}) {
+    FusionOptions o;
+    o.method = method;
+    RunOptions in_order;  // fixes as they come, Optimize every 10 keyframes
+    RunOptions shuffled;
+    shuffled.optimize_every = 0;
+    shuffled.shuffle_fixes = true;  // all fixes at the end, random order
+    const RunResult a = RunFlight(f, o, in_order);
+    const RunResult b = RunFlight(f, o, shuffled);
+    double max_diff = 0;
+    for (size_t k = 0; k < a.final.size(); ++k) {
+      ASSERT_EQ(a.final[k].state, b.final[k].state) << k;
+      max_diff = std::max(
+          max_diff,
+          (a.final[k].enu_from_cam.translation - b.final[k].enu_from_cam.translation).norm());
+    }
+    EXPECT_LT(max_diff, method == FusionMethod::kPoseGraph ? 2e-3 : 1e-6)
+        << "method " << static_cast<int>(method);
+  }
+}
+
+TEST(SessionFusion, VoResetStartsANewSegmentThatIsAlignedAgain) {
+  StreetFlightOptions o;
+  o.length_m = 700;
+  o.vo.reset_keyframes = {140};
+  const SyntheticFlight f = fusion_testing::MakeStreetFlight(o);
+  ASSERT_NE(f.keyframes[139].vo_segment, f.keyframes[140].vo_segment);
+  const RunResult r = RunFlight(f, FusionOptions());
+  // Right after the reset: predicted from the last aligned pose, never NOT_INITIALIZED.
+  EXPECT_EQ(r.streaming[141].state, PoseState::kPredicted);
+  EXPECT_GT(r.streaming[141].position_covariance.trace(),
+            r.streaming[139].position_covariance.trace());
+  const ErrorStats before = ComputeErrors(f, r.final, 0, 140);
+  const ErrorStats after = ComputeErrors(f, r.final, 140);
+  EXPECT_EQ(r.stats.segments, 2u);
+  EXPECT_EQ(r.stats.segments_initialized, 2u);
+  ExpectAtMost("before_reset_rmse_m", before.rmse_m, 1.3);  // measured 0.85 m
+  ExpectAtMost("after_reset_rmse_m", after.rmse_m, 1.15);   // measured 0.77 m
+  EXPECT_EQ(after.not_initialized, 0);
+  // The new segment's own scale; measured 1.04 %.
+  ExpectAtMost("after_reset_scale_error_median_pct", after.scale_error_median_pct, 1.6);
+}
+
+TEST(SessionFusion, InitializesFromGnssAlone) {
+  SyntheticFlight f = ShortFlight(400);
+  f.fixes.clear();
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> g(0, 3);
+  for (size_t k = 0; k < f.keyframes.size(); ++k) {
+    GnssObservation gnss;
+    gnss.position_in_enu = f.enu_from_cam[k].translation + Eigen::Vector3d(g(rng), g(rng), g(rng));
+    gnss.horizontal_sigma_m = gnss.vertical_sigma_m = 3;
+    f.keyframes[k].gnss = gnss;
+  }
+  const RunResult r = RunFlight(f, FusionOptions());
+  const ErrorStats e = ComputeErrors(f, r.final);
+  EXPECT_LT(e.not_initialized, 10);
+  EXPECT_GT(e.localized, e.count - 5);
+  ExpectAtMost("gnss_only_rmse_m", e.rmse_m, 1.05);  // measured 0.70 m
+  FusionOptions no_gnss;
+  no_gnss.use_gnss = false;
+  EXPECT_EQ(ComputeErrors(f, RunFlight(f, no_gnss).final).count, 0);
+}
+
+TEST(SessionFusion, GrossOutlierFixesAreRejected) {
+  StreetFlightOptions o;
+  o.length_m = 800;
+  o.fixes.outlier_fraction = 0.1;
+  const SyntheticFlight f = fusion_testing::MakeStreetFlight(o);
+  int outliers = 0;
+  for (const auto& tf : f.fixes) outliers += tf.outlier;
+  ASSERT_GT(outliers, 5);
+  const RunResult r = RunFlight(f, FusionOptions());
+  EXPECT_GE(static_cast<int>(r.stats.fixes_rejected), outliers);
+  EXPECT_LE(static_cast<int>(r.stats.fixes_rejected), outliers + 3);
+  ExpectAtMost("outlier_fixes_rmse_m", ComputeErrors(f, r.final).rmse_m, 1.4);  // 0.95 m
+  FusionOptions plain;
+  plain.robust_loss = RobustLoss::kNone;
+  plain.outlier_gate_sigma = 1e6;
+  EXPECT_GT(ComputeErrors(f, RunFlight(f, plain).final).rmse_m, 5.0);
+}
+
+TEST(SessionFusion, FixFreeStretchIsPredictedWithGrowingCovariance) {
+  StreetFlightOptions o;
+  o.length_m = 700;
+  o.fixes.gap_start_s = 40;
+  o.fixes.gap_end_s = 100;
+  const SyntheticFlight f = fusion_testing::MakeStreetFlight(o);
+  const RunResult r = RunFlight(f, FusionOptions());
+  double previous_trace = 0, first_trace = 0;
+  int predicted = 0;
+  for (size_t k = 0; k < f.keyframes.size(); ++k) {
+    const double t = f.keyframes[k].timestamp_s;
+    if (t < 55 || t >= 100) continue;  // streaming poses deep in the gap
+    predicted += r.streaming[k].state == PoseState::kPredicted;
+    const double trace = r.streaming[k].position_covariance.trace();
+    if (first_trace == 0) first_trace = trace;
+    // Grows (tilt priors in turns may trim it by a few per cent).
+    EXPECT_GE(trace, 0.97 * previous_trace) << k;
+    previous_trace = trace;
+  }
+  EXPECT_GT(previous_trace, 4 * first_trace);
+  EXPECT_GT(predicted, 80);
+  ExpectAtMost("fix_free_stretch_rmse_m", ComputeErrors(f, r.final).rmse_m, 1.0);  // 0.68 m
+}
+
+TEST(SessionFusion, OptimizeRunsConcurrentlyWithNewKeyframes) {
+  const SyntheticFlight f = ShortFlight(500);
+  SessionFusion fusion{FusionOptions()};
+  std::atomic<bool> done{false};
+  std::atomic<int> optimizations{0};
+  std::thread background([&] {
+    while (!done.load()) {
+      if (fusion.NeedsOptimize()) {
+        fusion.Optimize();
+        ++optimizations;
+      }
+      std::this_thread::yield();
+    }
+  });
+  size_t next = 0;
+  for (size_t k = 0; k < f.keyframes.size(); ++k) {
+    ASSERT_TRUE(fusion.AddKeyframe(f.keyframes[k]).ok());
+    while (next < f.fixes.size() && f.fixes[next].deliver_after <= static_cast<int>(k)) {
+      ASSERT_TRUE(fusion.AddFix(f.fixes[next++].fix).ok());
+    }
+  }
+  done = true;
+  background.join();
+  fusion.Optimize();
+  EXPECT_GT(optimizations.load(), 0);
+  // Measured 0.68 m (the same in 5 runs, whatever the interleaving).
+  ExpectAtMost("concurrent_optimize_rmse_m", ComputeErrors(f, fusion.AllPoses()).rmse_m, 1.0);
+}
+
+}  // namespace
+}  // namespace geoloc
+
+namespace geoloc {
+namespace {
+
+TEST(SessionFusion, RefreshPoseIncludesTheKeyframesOwnFix) {
+  const fusion_testing::SyntheticFlight f = [] {
+    fusion_testing::StreetFlightOptions o;
+    o.length_m = 400;
+    o.seed = 5;
+    return fusion_testing::MakeStreetFlight(o);
+  }();
+  SessionFusion fusion{FusionOptions()};
+  const int n = static_cast<int>(f.keyframes.size());
+  constexpr int kFixFree = 40;  // the newest keyframes drift on VO alone
+  for (int k = 0; k < n; ++k) {
+    ASSERT_TRUE(fusion.AddKeyframe(f.keyframes[k]).ok());
+    if (k % 3 == 0 && k < n - kFixFree) {
+      Fix fix;
+      fix.seq = f.keyframes[k].seq;
+      fix.position_in_enu = f.enu_from_cam[k].translation;
+      fix.covariance = Eigen::Matrix3d::Identity() * 0.04;
+      ASSERT_TRUE(fusion.AddFix(fix).ok());
+    }
+  }
+  // A true fix on the newest keyframe: PoseOf does not use it yet, RefreshPose re-solves the
+  // window and the answer moves onto it.
+  const uint64_t last_seq = f.keyframes.back().seq;
+  Fix fix;
+  fix.seq = last_seq;
+  fix.position_in_enu = f.enu_from_cam.back().translation;
+  fix.covariance = Eigen::Matrix3d::Identity() * 0.04;
+  ASSERT_TRUE(fusion.AddFix(fix).ok());
+  const FusedPose stale = *fusion.PoseOf(last_seq);
+  ASSERT_NE(stale.state, PoseState::kNotInitialized) << stale.reason;
+  const double stale_m = (stale.enu_from_cam.translation - fix.position_in_enu).norm();
+  const FusedPose fresh = *fusion.RefreshPose(last_seq);
+  const double fresh_m = (fresh.enu_from_cam.translation - fix.position_in_enu).norm();
+  EXPECT_GT(stale_m, 0.3) << "the fix-free stretch should have drifted";
+  EXPECT_LT(fresh_m, 0.5 * stale_m) << "stale " << stale_m << " m";
+  EXPECT_EQ(fresh.state, PoseState::kLocalized);
+  EXPECT_EQ(fusion.RefreshPose(last_seq + 1000).status().code(), absl::StatusCode::kNotFound);
+}
+
+}  // namespace
+}  // namespace geoloc

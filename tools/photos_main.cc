@@ -1,0 +1,3 @@
+#include "tools/photos_cli.h"
+
+int main(int argc, char** argv) { return geoloc::PhotosMain(argc, argv); }
