@@ -34,7 +34,7 @@ geoloc_add_test(NAME client/results_writer SRCS results_writer_test.cc
   LINK_LIBS geoloc::client_io nlohmann_json::nlohmann_json)
 geoloc_add_test(NAME client/geoloc_client SRCS geoloc_client_test.cc
   LINK_LIBS geoloc::client_cli nlohmann_json::nlohmann_json)
-geoloc_add_test(NAME client/cli SRCS cli_test.cc LINK_LIBS geoloc::client_cli)
+geoloc_add_test(NAME client/cli SRCS cli_test.cc LINK_LIBS geoloc::client_cli LABELS process)
 if(GEOLOC_BUILD_TESTS)
   add_dependencies(test_client_cli geoloc-client)
 endif()

@@ -82,9 +82,10 @@ geoloc_add_test(NAME db/sqlite_reference_batch SRCS sqlite_reference_batch_test.
   LINK_LIBS geoloc::db)
 geoloc_add_test(NAME db/sqlite_results_log SRCS sqlite_results_log_test.cc LINK_LIBS geoloc::db)
 geoloc_add_test(NAME db/ortho_importer SRCS importers/ortho_importer_test.cc
-  LINK_LIBS geoloc::importers geoloc::testing GDAL::GDAL opencv_imgproc opencv_imgcodecs)
+  LINK_LIBS geoloc::importers geoloc::testing GDAL::GDAL opencv_imgproc opencv_imgcodecs
+  LABELS slow realdata)
 geoloc_add_test(NAME db/map_cli SRCS map_cli_test.cc
-  LINK_LIBS geoloc::map_cli nlohmann_json::nlohmann_json)
+  LINK_LIBS geoloc::map_cli nlohmann_json::nlohmann_json LABELS process)
 geoloc_add_test(NAME db/map_cli_import SRCS map_cli_import_test.cc
   LINK_LIBS geoloc::map_cli geoloc::db GDAL::GDAL opencv_imgcodecs)
 if(TARGET test_db_map_cli)

@@ -235,6 +235,6 @@ ortho:
   # Ortho georeference accuracy added to the covariance, metres
   ortho_georeference_sigma_m: 0
   # Fraction of the ortho GSD added likewise
-  ortho_gsd_sigma_fraction: 0.25
+  ortho_gsd_sigma_fraction: 0.5
   # Seed of every random choice of the registrar
   rng_seed: 0

@@ -168,7 +168,9 @@ TEST(ServerOptionRegistry, EveryOptionRoundTripsAndFlagsAreUnique) {
     const YAML::Node node = YAML::Load(o.get(defaults));
     std::string text;
     if (node.IsSequence()) {
-      for (const auto& element : node) text += (text.empty() ? "" : ",") + element.as<std::string>();
+      for (const auto& element : node) {
+        text += (text.empty() ? "" : ",") + element.as<std::string>();
+      }
     } else {
       text = node.IsNull() ? "" : node.as<std::string>();
     }

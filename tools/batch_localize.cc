@@ -253,6 +253,7 @@ absl::StatusOr<std::string> WriteLocalizeResults(const std::string& out_dir,
   summary["wrong_place_shift_m"] = {options.wrong_shift_min_m, options.wrong_shift_max_m};
   for (const std::string method : {"engine", "baseline"}) {
     int n = 0, registered = 0, within2 = 0, within5 = 0, trials = 0, accepted = 0, wrong = 0;
+    int centre2 = 0, centre5 = 0;
     int nees_n = 0, inside95 = 0;
     std::vector<double> centre, cam_h, cam_3d, sigma, nees, ms;
     nlohmann::json per_photo = nlohmann::json::object();
@@ -263,7 +264,11 @@ absl::StatusOr<std::string> WriteLocalizeResults(const std::string& out_dir,
         ++trials;
         if (m.registered) {
           ++accepted;
-          if (!(m.centre_error_m <= fa_m)) ++wrong;
+          // The engine answers a camera position: wrong when that is off (its image-centre
+          // point on an oblique view amplifies sub-degree tilt errors); the baseline has only
+          // the image-centre point.
+          const double error = method == "engine" ? m.camera_h_error_m : m.centre_error_m;
+          if (!(error <= fa_m)) ++wrong;
         }
         continue;
       }
@@ -278,8 +283,13 @@ absl::StatusOr<std::string> WriteLocalizeResults(const std::string& out_dir,
                            {"ms", m.ms}};
       if (!m.registered) continue;
       ++registered;
-      if (m.centre_error_m <= 2) ++within2;
-      if (m.centre_error_m <= 5) ++within5;
+      // "Placed within": the camera position for the engine, the image-centre ground point for
+      // the baseline (its only output); within_*_centre compares both on the centre point.
+      const double placed = method == "engine" ? m.camera_h_error_m : m.centre_error_m;
+      if (placed <= 2) ++within2;
+      if (placed <= 5) ++within5;
+      if (m.centre_error_m <= 2) ++centre2;
+      if (m.centre_error_m <= 5) ++centre5;
       centre.push_back(m.centre_error_m);
       cam_h.push_back(m.camera_h_error_m);
       cam_3d.push_back(m.camera_3d_error_m);
@@ -294,6 +304,8 @@ absl::StatusOr<std::string> WriteLocalizeResults(const std::string& out_dir,
                        {"registered", registered},
                        {"within_2m", within2},
                        {"within_5m", within5},
+                       {"within_2m_centre", centre2},
+                       {"within_5m_centre", centre5},
                        {"median_centre_error_m", Num(Median(centre))},
                        {"median_camera_h_error_m", Num(Median(cam_h))},
                        {"median_camera_3d_error_m", Num(Median(cam_3d))},

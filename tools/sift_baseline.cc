@@ -21,7 +21,9 @@ absl::StatusOr<BaselineResult> RegisterSiftBaseline(ReferenceStore* store,
   if (!(photo_gsd_m > 0)) return absl::InvalidArgumentError("photo GSD must be > 0");
   const auto start = std::chrono::steady_clock::now();
   BaselineResult result;
-  auto ortho_gsd = OrthoGsdAround(store, frame, prior_enu.x(), prior_enu.y(), search_radius_m);
+  const double footprint = 0.5 * std::hypot(photo.cols, photo.rows) * photo_gsd_m;
+  auto ortho_gsd =
+      OrthoGsdAround(store, frame, prior_enu.x(), prior_enu.y(), footprint + search_radius_m);
   if (!ortho_gsd.ok()) {
     if (!absl::IsNotFound(ortho_gsd.status())) return ortho_gsd.status();
     result.reason = std::string(ortho_gsd.status().message());
@@ -41,7 +43,6 @@ absl::StatusOr<BaselineResult> RegisterSiftBaseline(ReferenceStore* store,
   }
   const double s = photo_gsd_m / gsd;  // <= 1
   cv::resize(grey, small, cv::Size(), s, s, cv::INTER_AREA);
-  const double footprint = 0.5 * std::hypot(photo.cols, photo.rows) * photo_gsd_m;
   auto crop = CropOrtho(store, frame, prior_enu.x(), prior_enu.y(), footprint + search_radius_m,
                         gsd);
   if (!crop.ok()) {

@@ -65,6 +65,14 @@ std::optional<int> Parse(CLI::App& app, const std::vector<std::string>& args, st
   } catch (const CLI::CallForVersion& e) {
     out << e.what() << "\n";
     return kExitOk;
+  } catch (const CLI::RequiredError& e) {
+    // CLI11 checks requirements before extras; an unknown flag is the more useful complaint.
+    const std::vector<std::string> extras = app.remaining(true);
+    if (!extras.empty()) {
+      return UsageError(err, ProgramName(app),
+                        absl::StrCat("unknown argument '", extras.front(), "'"));
+    }
+    return UsageError(err, ProgramName(app), e.what());
   } catch (const CLI::ParseError& e) {
     return UsageError(err, ProgramName(app), e.what());
   }

@@ -74,6 +74,13 @@ TEST(CliTest, ParseErrorsAreUsageErrors) {
   }
 }
 
+TEST(CliTest, UnknownFlagBeatsMissingRequirement) {
+  const Outcome o = ParseTool({"run", "--bogus"});
+  ASSERT_TRUE(o.code.has_value());
+  EXPECT_EQ(*o.code, kExitUsage);
+  EXPECT_THAT(o.err, StartsWith("tool: unknown argument '--bogus'"));
+}
+
 TEST(CliTest, UnknownCommandIsNamed) {
   const Outcome o = ParseTool({"teleport", "x"});
   ASSERT_TRUE(o.code.has_value());

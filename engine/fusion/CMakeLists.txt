@@ -19,6 +19,6 @@ geoloc_add_test(NAME fusion/geodetic_pose SRCS geodetic_pose_test.cc LINK_LIBS g
 geoloc_add_test(NAME fusion/pose_graph_factors SRCS pose_graph_factors_test.cc
   LINK_LIBS geoloc::fusion)
 geoloc_add_test(NAME fusion/evaluation SRCS fusion_evaluation_test.cc
-  LINK_LIBS geoloc::testing absl::str_format LABELS slow)
+  LINK_LIBS geoloc::testing absl::str_format LABELS slow realdata)
 geoloc_add_test(NAME fusion/live SRCS live_fusion_test.cc
   LINK_LIBS geoloc::testing absl::str_format LABELS slow)

@@ -41,8 +41,9 @@ void PrintRows(const std::string& title, const SyntheticFlight& flight, const Ru
               "cov95");
   auto row = [&](const std::string& name, const std::vector<FusedPose>& poses) {
     const ConsistencyStats c = ComputeConsistency(flight, poses, first, last);
-    std::printf("%s %6.2f %5.2f\n", FormatRow(name, ComputeErrors(flight, poses, first, last)).c_str(),
-                c.nees_mean, c.coverage_95);
+    std::printf("%s %6.2f %5.2f\n",
+                FormatRow(name, ComputeErrors(flight, poses, first, last)).c_str(), c.nees_mean,
+                c.coverage_95);
   };
   row("live (first answer per keyframe)", r.live);
   row("smoothed (after the last Optimize)", r.final);

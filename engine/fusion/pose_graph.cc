@@ -3,6 +3,7 @@
 #include "engine/fusion/pose_graph.h"
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 
@@ -65,11 +66,13 @@ PoseGraphConfig PoseGraphConfig::Paper(const FusionOptions& o) {
 }
 
 PoseGraph::PoseGraph(const PoseGraphConfig& config, std::vector<PoseGraphNode> nodes,
-                     std::vector<PoseGraphFix> fixes, std::optional<Matrix7d> boundary_information)
+                     std::vector<PoseGraphFix> fixes, std::optional<Matrix7d> boundary_information,
+                     const Vector7d& boundary_gradient)
     : config_(config),
       nodes_(std::move(nodes)),
       fixes_(std::move(fixes)),
       boundary_information_(std::move(boundary_information)),
+      boundary_gradient_(boundary_gradient),
       loss_(MakeLoss(config.robust_loss, config.robust_loss_scale)),
       quaternion_manifold_(std::make_unique<ceres::EigenQuaternionManifold>()) {
   params_.resize(8 * nodes_.size());
@@ -121,16 +124,23 @@ void PoseGraph::BuildFactors() {
   }
   const size_t first_free = boundary_information_ ? 1 : 0;
   if (boundary_information_ && !nodes_.empty()) {
-    // Upper-triangular S with S^T S = information (+ a tiny ridge: unobservable directions, e.g.
-    // the roll about a straight track, have ~zero information and must stay free, not fail).
-    Matrix7d info = 0.5 * (*boundary_information_ + boundary_information_->transpose());
-    info.diagonal().array() += 1e-9;
+    // S with S^T S = information, from the eigen-decomposition: the information is only
+    // positive semi-definite (unobservable directions, e.g. the roll about a straight track,
+    // have none and stay free) and spans many orders of magnitude, where a Cholesky may fail.
+    const Matrix7d info = 0.5 * (*boundary_information_ + boundary_information_->transpose());
+    const Eigen::SelfAdjointEigenSolver<Matrix7d> eig(info);
+    const Eigen::Matrix<double, 7, 1> sqrt_lambda = eig.eigenvalues().cwiseMax(0.0).cwiseSqrt();
+    const Matrix7d sqrt_information = sqrt_lambda.asDiagonal() * eig.eigenvectors().transpose();
+    // r0 with S^T r0 = g (pseudo-inverse: no gradient along directions without information).
+    const double floor = 1e-9 * std::max(1.0, sqrt_lambda.maxCoeff());
+    Vector7d r0 = eig.eigenvectors().transpose() * boundary_gradient_;
+    for (int i = 0; i < 7; ++i) r0[i] = sqrt_lambda[i] > floor ? r0[i] / sqrt_lambda[i] : 0.0;
     Factor f;
     f.kind = Kind::kStatePrior;
     f.node_a = 0;
     f.cost.reset(internal::StatePriorCost::Create(
         nodes_[0].enu_from_cam.rotation, nodes_[0].enu_from_cam.translation, nodes_[0].log_scale,
-        Eigen::LLT<Matrix7d>(info).matrixU()));
+        sqrt_information, r0));
     factors_.push_back(std::move(f));
   }
   for (size_t k = first_free; k < nodes_.size(); ++k) {
@@ -282,11 +292,12 @@ std::vector<double> PoseGraph::FixResiduals() const {
 ChainMarginals PoseGraph::Marginals() const {
   const size_t n = nodes_.size();
   std::vector<Matrix7d> unary(n, Matrix7d::Zero());
+  std::vector<Vector7d> unary_gradient(n, Vector7d::Zero());
+  Vector7d boundary_gradient = boundary_gradient_;
   std::vector<ChainEdgeBlocks> edges(n > 0 ? n - 1 : 0);
   Eigen::Matrix<double, 4, 3, Eigen::RowMajor> plus_jacobian;
   for (const Factor& f : factors_) {
-    // The boundary prior is node 0's filtered information itself (the recursion's start).
-    if (!Active(f) || f.kind == Kind::kStatePrior) continue;
+    if (!Active(f)) continue;
     std::vector<double*> blocks = const_cast<PoseGraph*>(this)->Blocks(f);
     const int m = f.cost->num_residuals();
     const std::vector<int32_t>& sizes = f.cost->parameter_block_sizes();
@@ -327,6 +338,7 @@ ChainMarginals PoseGraph::Marginals() const {
         place(0, &ja, f.node_a);
         break;
       case Kind::kStatePrior:
+        for (size_t b = 0; b < 3; ++b) place(b, &ja, f.node_a);
         break;
     }
     if (f.robust && loss_ != nullptr) {
@@ -335,20 +347,31 @@ ChainMarginals PoseGraph::Marginals() const {
       const double w = std::sqrt(std::max(rho[1], 0.0));
       ja *= w;
       jb *= w;
+      residual *= w;
+    }
+    if (f.kind == Kind::kStatePrior) {
+      // Node 0's information is the boundary's own (the recursion's start); its gradient at
+      // the current state is the prior's.
+      boundary_gradient = ja.transpose() * residual;
+      continue;
     }
     if (f.node_b < 0) {
       unary[f.node_a] += ja.transpose() * ja;
+      unary_gradient[f.node_a] += ja.transpose() * residual;
     } else {
       ChainEdgeBlocks& e = edges[f.node_a];
       e.out += ja.transpose() * ja;
       e.in += jb.transpose() * jb;
       e.cross += ja.transpose() * jb;
+      e.gradient_out += ja.transpose() * residual;
+      e.gradient_in += jb.transpose() * residual;
     }
   }
   if (!config_.estimate_scale) {
     for (Matrix7d& u : unary) u(6, 6) += 1.0;  // log-scale is a constant: unit placeholder
   }
-  return ChainMarginalCovariances(unary, edges, boundary_information_);
+  return ChainMarginalCovariances(unary, edges, boundary_information_, 1e-8, unary_gradient,
+                                  boundary_gradient);
 }
 
 }  // namespace geoloc

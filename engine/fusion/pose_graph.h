@@ -75,8 +75,11 @@ class PoseGraph {
   // With `boundary_information`, node 0 summarises itself and everything before it: a Gaussian
   // prior with that information at node 0's initial state (so the window may still correct it
   // within its uncertainty), and node 0's information in the covariance recursion.
+  // `boundary_gradient` (ChainMarginals::filtered_gradient at the same state) centres the prior
+  // on the filtered estimate; without it the prior is centred on node 0's initial state.
   PoseGraph(const PoseGraphConfig& config, std::vector<PoseGraphNode> nodes,
-            std::vector<PoseGraphFix> fixes, std::optional<Matrix7d> boundary_information);
+            std::vector<PoseGraphFix> fixes, std::optional<Matrix7d> boundary_information,
+            const Vector7d& boundary_gradient = Vector7d::Zero());
   ~PoseGraph();
   PoseGraph(const PoseGraph&) = delete;
   PoseGraph& operator=(const PoseGraph&) = delete;
@@ -130,6 +133,7 @@ class PoseGraph {
   std::vector<PoseGraphNode> nodes_;
   std::vector<PoseGraphFix> fixes_;
   std::optional<Matrix7d> boundary_information_;
+  Vector7d boundary_gradient_;
   std::vector<double> params_;  // per node: qx qy qz qw, tx ty tz, l
   std::vector<Factor> factors_;
   std::unique_ptr<ceres::LossFunction> loss_;

@@ -142,9 +142,11 @@ struct RotationPriorCost {
 // half the ENU rotation vector), position, log-scale: the axes of ChainMarginals. Residual (7).
 struct StatePriorCost {
   using Matrix7 = Eigen::Matrix<double, 7, 7>;
+  using Vector7 = Eigen::Matrix<double, 7, 1>;
+  // Residual S d + r0: with S^T S = F and S^T r0 = g it is the quadratic 1/2 d^T F d + g^T d.
   StatePriorCost(const Eigen::Quaterniond& q0, const Eigen::Vector3d& t0, double l0,
-                 const Matrix7& sqrt_information)
-      : q0(q0), t0(t0), l0(l0), sqrt_information(sqrt_information) {}
+                 const Matrix7& sqrt_information, const Vector7& r0)
+      : q0(q0), t0(t0), l0(l0), sqrt_information(sqrt_information), r0(r0) {}
 
   template <typename T>
   bool operator()(const T* q_ptr, const T* t_ptr, const T* l, T* residual) const {
@@ -155,20 +157,22 @@ struct StatePriorCost {
     d.template segment<3>(3) = t - t0.cast<T>();
     d[6] = l[0] - T(l0);
     Eigen::Map<Eigen::Matrix<T, 7, 1>> r(residual);
-    r = sqrt_information.cast<T>() * d;
+    r = sqrt_information.cast<T>() * d + r0.cast<T>();
     return true;
   }
 
   static ceres::CostFunction* Create(const Eigen::Quaterniond& q0, const Eigen::Vector3d& t0,
-                                     double l0, const Matrix7& sqrt_information) {
+                                     double l0, const Matrix7& sqrt_information,
+                                     const Vector7& r0 = Vector7::Zero()) {
     return new ceres::AutoDiffCostFunction<StatePriorCost, 7, 4, 3, 1>(
-        new StatePriorCost(q0, t0, l0, sqrt_information));
+        new StatePriorCost(q0, t0, l0, sqrt_information, r0));
   }
 
   Eigen::Quaterniond q0;
   Eigen::Vector3d t0;
   double l0;
   Matrix7 sqrt_information;
+  Vector7 r0;
 };
 
 }  // namespace geoloc::internal

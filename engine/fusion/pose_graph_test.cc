@@ -170,7 +170,8 @@ TEST(PoseGraph, WindowWithBoundaryReproducesFullCovarianceOfNewestNode) {
   // A window solved from the full optimum with its boundary held stays at that optimum.
   full.Solve(50);
   PoseGraph win2(config, std::vector<PoseGraphNode>(full.nodes().begin() + b, full.nodes().end()),
-                 window_fixes(), full.Marginals().filtered_information[b]);
+                 window_fixes(), full.Marginals().filtered_information[b],
+                 full.Marginals().filtered_gradient[b]);
   win2.Solve(10);
   EXPECT_LT(
       (win2.nodes().back().enu_from_cam.translation - full.nodes().back().enu_from_cam.translation)

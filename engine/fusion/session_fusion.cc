@@ -72,6 +72,7 @@ SessionFusion::GraphInput SessionFusion::BuildGraphInput(int first, int last,
   if (b >= 0 && keyframes_[b].has_covariance && LinkBetween(b, first) != NodeLink::kNone) {
     add_node(b);
     in.boundary = keyframes_[b].filtered_information;
+    in.boundary_gradient = keyframes_[b].filtered_gradient;
   }
   for (int k = first; k < last; ++k) {
     if (!keyframes_[k].has_state) continue;
@@ -104,6 +105,7 @@ void SessionFusion::WriteBack(const GraphInput& input, const PoseGraph& graph,
       r.metric_scale = std::exp(r.log_scale);
     }
     r.filtered_information = marginals.filtered_information[i];
+    r.filtered_gradient = marginals.filtered_gradient[i];
     r.covariance = marginals.covariance[i];
     r.has_covariance = true;
     r.live_stamp = static_cast<int>(keyframes_.size());
@@ -230,7 +232,7 @@ void SessionFusion::SolveWindow(int min_first) {
   window_dirty_ = false;
   if (input.nodes.empty()) return;
   GateNewFixes(&input);
-  PoseGraph graph(Config(), input.nodes, input.fixes, input.boundary);
+  PoseGraph graph(Config(), input.nodes, input.fixes, input.boundary, input.boundary_gradient);
   graph.Solve(options_.window_max_iterations);
   // The boundary node is a soft prior now, so its (slightly) corrected state is written too.
   WriteBack(input, graph, graph.Marginals(), false);
@@ -313,7 +315,7 @@ absl::StatusOr<FusedPose> SessionFusion::AddKeyframe(const KeyframeInput& keyfra
       PaperSetUnoptimized(k, segment.paper_intervals[latest], latest);
     }
     GraphInput input = BuildGraphInput(k, k + 1, true);
-    PoseGraph graph(Config(), input.nodes, input.fixes, input.boundary);
+    PoseGraph graph(Config(), input.nodes, input.fixes, input.boundary, input.boundary_gradient);
     WriteBack(input, graph, graph.Marginals(), true);
     return MakePose(k, true);
   }
@@ -324,7 +326,7 @@ absl::StatusOr<FusedPose> SessionFusion::AddKeyframe(const KeyframeInput& keyfra
     SolveWindow(applied);
   } else {
     GraphInput input = BuildGraphInput(k, k + 1, true);
-    PoseGraph graph(Config(), input.nodes, input.fixes, input.boundary);
+    PoseGraph graph(Config(), input.nodes, input.fixes, input.boundary, input.boundary_gradient);
     if (options_.use_attitude && keyframe.attitude) graph.Solve(options_.window_max_iterations);
     WriteBack(input, graph, graph.Marginals(), true);
   }
@@ -428,14 +430,17 @@ void SessionFusion::SolveFull(FullSolve* solve) const {
   GraphInput& input = solve->input;
   // Robust solve, gate, then rebuild at the solution (edge sigmas follow the solved scales, so
   // the result does not depend on the starting point) and re-solve without the rejected fixes.
-  PoseGraph first_pass(Config(), input.nodes, input.fixes, input.boundary);
+  PoseGraph first_pass(Config(), input.nodes, input.fixes, input.boundary,
+                       input.boundary_gradient);
   first_pass.Solve(options_.full_max_iterations);
   const std::vector<double> residuals = first_pass.FixResiduals();
   for (size_t j = 0; j < residuals.size(); ++j) {
     input.fixes[j].enabled = residuals[j] <= options_.outlier_gate_sigma;
   }
   std::vector<PoseGraphNode> solved = first_pass.nodes();
-  PoseGraph graph(Config(), std::move(solved), input.fixes, input.boundary);
+  if (input.boundary) solved[0] = input.nodes[0];  // the boundary prior is anchored there
+  PoseGraph graph(Config(), std::move(solved), input.fixes, input.boundary,
+                  input.boundary_gradient);
   graph.Solve(options_.full_max_iterations);
   solve->marginals = graph.Marginals();
   solve->nodes = graph.nodes();
@@ -445,6 +450,24 @@ void SessionFusion::SolveFull(FullSolve* solve) const {
 }
 
 void SessionFusion::WriteSmoothed(const FullSolve& solve) {
+  // Constraint times as this solution judged its fixes (the live judgements may differ).
+  std::vector<std::vector<double>> times(segments_.size());
+  for (size_t j = 0; j < solve.input.fix_record.size(); ++j) {
+    if (!solve.fix_enabled[j]) continue;
+    const KeyframeRecord& r = keyframes_[fixes_[solve.input.fix_record[j]].keyframe];
+    times[r.segment].push_back(r.input.timestamp_s);
+  }
+  for (int k : solve.input.keyframe_of_node) {
+    const KeyframeRecord& r = keyframes_[k];
+    if (options_.use_gnss && r.input.gnss) times[r.segment].push_back(r.input.timestamp_s);
+  }
+  for (size_t seg = 0; seg < segments_.size(); ++seg) {
+    SegmentRecord& segment = segments_[seg];
+    if (times[seg].empty() || segment.smoothed_times_stamp > solve.snapshot_size) continue;
+    std::sort(times[seg].begin(), times[seg].end());
+    segment.smoothed_constraint_times = std::move(times[seg]);
+    segment.smoothed_times_stamp = solve.snapshot_size;
+  }
   for (size_t i = 0; i < solve.nodes.size(); ++i) {
     const int k = solve.input.keyframe_of_node[i];
     KeyframeRecord& r = keyframes_[k];
@@ -509,6 +532,7 @@ int SessionFusion::ApplyScheduled() {
     r.log_scale = s.nodes[i].log_scale;
     r.metric_scale = std::exp(r.log_scale);
     r.filtered_information = s.marginals.filtered_information[i];
+    r.filtered_gradient = s.marginals.filtered_gradient[i];
     r.covariance = s.marginals.covariance[i];
     r.has_covariance = true;
     r.live_stamp = stamp;

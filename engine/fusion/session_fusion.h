@@ -100,6 +100,7 @@ class SessionFusion {
     double metric_scale = 0;  // m per VO unit reported
     bool has_covariance = false;
     Matrix7d filtered_information = Matrix7d::Zero();
+    Vector7d filtered_gradient = Vector7d::Zero();  // at enu_from_cam / log_scale
     Matrix7d covariance = Matrix7d::Zero();
     std::vector<int> fixes;
     int paper_interval = -1;
@@ -123,6 +124,9 @@ class SessionFusion {
     size_t absolute_count = 0;             // fixes + usable GNSS observations on its keyframes
     size_t attempted_with = 0;             // absolute_count at the last failed attempt
     std::vector<double> constraint_times;  // sorted times of used absolute constraints
+    // The same, as judged by the newest full solution (for poses reported from it).
+    std::vector<double> smoothed_constraint_times;
+    int smoothed_times_stamp = -1;
     std::vector<PaperInterval> paper_intervals;
   };
   // Inputs of one solve over keyframes [first, last), copied so it can run unlocked.
@@ -133,6 +137,7 @@ class SessionFusion {
     std::vector<PoseGraphFix> fixes;
     std::vector<int> fix_record;  // FixRecord index per graph fix
     std::optional<Matrix7d> boundary;
+    Vector7d boundary_gradient = Vector7d::Zero();
   };
   // One full optimization: the snapshot (captured under the lock) and its solution.
   struct FullSolve {

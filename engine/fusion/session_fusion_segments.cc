@@ -127,7 +127,7 @@ void SessionFusion::InitializeSegment(int seg, const Sim3d& enu_from_vo) {
   // Bootstrap: refine the segment now when it is short, and give every keyframe a covariance.
   GraphInput input = BuildGraphInput(segment.first, segment.last + 1, true);
   GateNewFixes(&input);
-  PoseGraph graph(Config(), input.nodes, input.fixes, input.boundary);
+  PoseGraph graph(Config(), input.nodes, input.fixes, input.boundary, input.boundary_gradient);
   if (input.nodes.size() <= kMaxBootstrapSolveNodes) graph.Solve(options_.full_max_iterations);
   WriteBack(input, graph, graph.Marginals(), true);
   pending_full_ = true;
@@ -172,7 +172,7 @@ void SessionFusion::RecomputePaperSegment(int seg) {
     PaperSetUnoptimized(k, *iv, static_cast<int>(iv - segment.paper_intervals.data()));
   }
   GraphInput input = BuildGraphInput(segment.first, segment.last + 1, true);
-  PoseGraph graph(Config(), input.nodes, input.fixes, input.boundary);
+  PoseGraph graph(Config(), input.nodes, input.fixes, input.boundary, input.boundary_gradient);
   WriteBack(input, graph, graph.Marginals(), true);
 }
 
@@ -231,7 +231,9 @@ FusedPose SessionFusion::MakePose(int k, bool live) const {
       p.heading_sigma_deg = 2 * std::sqrt(std::max(0.0, covariance(2, 2))) * kRadToDeg;
       sigma = MaxSigma(p.position_covariance);
     }
-    const std::vector<double>& times = segment.constraint_times;
+    const std::vector<double>& times =
+        smoothed && segment.smoothed_times_stamp >= 0 ? segment.smoothed_constraint_times
+                                                       : segment.constraint_times;
     const double t = r.input.timestamp_s;
     double nearest = std::numeric_limits<double>::infinity();
     auto it = std::lower_bound(times.begin(), times.end(), t);

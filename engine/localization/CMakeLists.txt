@@ -29,11 +29,12 @@ geoloc_add_test(NAME localization/registration_checks SRCS registration_checks_t
   LINK_LIBS geoloc::localization geoloc::testing opencv_imgproc)
 geoloc_add_test(NAME localization/ortho_registrar SRCS ortho_registrar_test.cc
   LINK_LIBS geoloc::localization geoloc::testing opencv_imgproc opencv_imgcodecs
-    opencv_calib3d)
+    opencv_calib3d LABELS slow)
 geoloc_add_test(NAME localization/object_geolocator SRCS object_geolocator_test.cc
   LINK_LIBS geoloc::localization)
 geoloc_add_test(NAME localization/ortho_model SRCS ortho_model_test.cc
-  LINK_LIBS geoloc::localization geoloc::testing opencv_imgcodecs opencv_calib3d)
+  LINK_LIBS geoloc::localization geoloc::testing opencv_imgcodecs opencv_calib3d
+  LABELS unit realdata)
 # Wrong-place calibration of the acceptance test (1,000 trials, about a minute or more).
 geoloc_add_test(NAME localization/ortho_acceptance SRCS ortho_acceptance_test.cc
   LINK_LIBS geoloc::localization geoloc::testing opencv_imgproc opencv_imgcodecs LABELS slow)

@@ -102,7 +102,7 @@ struct OrthoRegistrarOptions {
   // ortho's georeference accuracy (correlated over the whole footprint, so it does not average
   // out over inliers) and a fraction of its GSD (feature localisation on the ortho).
   double ortho_georeference_sigma_m = 0;
-  double ortho_gsd_sigma_fraction = 0.25;
+  double ortho_gsd_sigma_fraction = 0.5;
   uint32_t rng_seed = 0;
 
   absl::Status Validate() const;

@@ -15,3 +15,11 @@ if(GEOLOC_BUILD_BENCHMARKS)
     LINK_LIBS geoloc::localization geoloc::db opencv_imgcodecs opencv_imgproc absl::strings
       absl::str_format)
 endif()
+
+# Real-data evaluation (issue 9): geoloc-photos' orthorectify + localize on the NGI and ODM
+# frames of ../shared/data; Skipped when the data is absent (tests/bench/realdata_eval.sh is
+# the same evaluation as a command).
+geoloc_add_test(NAME bench/realdata_eval SRCS realdata_eval_test.cc
+  LINK_LIBS geoloc::tools geoloc::testing geoloc::importers geoloc::db nlohmann_json::nlohmann_json
+    opencv_imgcodecs
+  LABELS realdata)

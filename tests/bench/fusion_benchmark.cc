@@ -2,7 +2,8 @@
 // p95 <= 5 ms on one core), and the cost of one full optimization at that size.
 //   build/bin/geoloc-bench-fusion [--benchmark_filter=...]
 // Counters: p50_ms / p95_ms / p99_ms / max_ms over 1,000 AddKeyframe calls (fixes on ~30% of
-// keyframes delivered 2 keyframes late, Optimize() every 50 keyframes outside the timing).
+// keyframes delivered 2 keyframes late; Optimize() outside the timing whenever NeedsOptimize(),
+// as the server's pool does; a due snapshot nobody solved would be solved inside AddKeyframe).
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
@@ -30,7 +31,8 @@ const fusion_testing::SyntheticFlight& LongFlight() {
   return flight;
 }
 
-// Feeds keyframes [from, to) with their fixes; Optimize() every `optimize_every` (untimed).
+// Feeds keyframes [from, to) with their fixes; Optimize() (untimed) every `optimize_every`
+// keyframes, or whenever NeedsOptimize() for 0.
 void Feed(SessionFusion* fusion, const fusion_testing::SyntheticFlight& flight, int from, int to,
           size_t* next_fix, int optimize_every, std::vector<double>* add_ms) {
   for (int k = from; k < to; ++k) {
@@ -43,7 +45,9 @@ void Feed(SessionFusion* fusion, const fusion_testing::SyntheticFlight& flight, 
       add_ms->push_back(
           std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
     }
-    if ((k + 1) % optimize_every == 0) fusion->Optimize();
+    if (optimize_every > 0 ? (k + 1) % optimize_every == 0 : fusion->NeedsOptimize()) {
+      fusion->Optimize();
+    }
   }
 }
 
@@ -54,9 +58,9 @@ void BM_AddKeyframeAt5000(benchmark::State& state, FusionMethod method) {
     options.method = method;
     SessionFusion fusion(options);
     size_t next_fix = 0;
-    Feed(&fusion, flight, 0, kWarmKeyframes, &next_fix, 100, nullptr);
+    Feed(&fusion, flight, 0, kWarmKeyframes, &next_fix, 0, nullptr);
     std::vector<double> ms;
-    Feed(&fusion, flight, kWarmKeyframes, kWarmKeyframes + kTimedKeyframes, &next_fix, 50, &ms);
+    Feed(&fusion, flight, kWarmKeyframes, kWarmKeyframes + kTimedKeyframes, &next_fix, 0, &ms);
     state.counters["p50_ms"] = Percentile(ms, 50);
     state.counters["p95_ms"] = Percentile(ms, 95);
     state.counters["p99_ms"] = Percentile(ms, 99);

@@ -15,6 +15,8 @@
 #include "common/image/feature_extractor.h"
 #include "engine/localization/ortho_registrar.h"
 #include "tests/testing/synthetic_ortho_scene.h"
+#include "db/importers/gdal_raster.h"
+#include "db/importers/ortho_importer.h"
 #include "db/sqlite_database.h"
 
 namespace geoloc {
@@ -26,6 +28,19 @@ struct Fixture {
     db = std::move(*SqliteDatabase::Open(":memory:", {}));
     (void)scene.Import(db.get());
     registrar = std::move(*OrthoRegistrar::Create(db.get(), scene.frame(), {}));
+    // The same ground as a 0.3 m ortho (7.5x coarser than the keyframes, like the simulator's
+    // 0.25 m ortho under 0.035 m frames): the registrar upsamples the ortho crop there.
+    coarse_db = std::move(*SqliteDatabase::Open(":memory:", {}));
+    cv::Mat coarse;
+    cv::resize(scene.ortho(), coarse, cv::Size(), 1.0 / 3, 1.0 / 3, cv::INTER_AREA);
+    RasterGrid grid = scene.grid();
+    grid.geotransform[1] *= 3;
+    grid.geotransform[5] *= 3;
+    grid.width_px = coarse.cols;
+    grid.height_px = coarse.rows;
+    (void)ImportOrthoRaster(coarse_db.get(), scene.frame(), *MakeMatRaster(coarse, cv::Mat(), grid),
+                            "coarse.tif", {});
+    coarse_registrar = std::move(*OrthoRegistrar::Create(coarse_db.get(), scene.frame(), {}));
     for (int i = 0; i < 8; ++i) {
       const Rigid3d truth =
           testing::LookDownPose(-30 + 8.0 * i, 20 - 5.0 * i, 38 + i, 45.0 * i, (i % 3) * 6.0);
@@ -45,6 +60,8 @@ struct Fixture {
   testing::SyntheticOrthoScene scene;
   std::unique_ptr<SqliteDatabase> db;
   std::unique_ptr<OrthoRegistrar> registrar;
+  std::unique_ptr<SqliteDatabase> coarse_db;
+  std::unique_ptr<OrthoRegistrar> coarse_registrar;
   std::vector<std::string> jpegs;
   std::vector<cv::Mat> frames;
   std::vector<OrthoPrior> priors;
@@ -63,11 +80,13 @@ double Median(std::vector<double> v, double q = 0.5) {
 }
 
 // Arg 0: GNSS-like prior without attitude (scaled keyframe, FLANN over the search region);
-// Arg 1: with an attitude prior (rectified keyframe, guided matching). Counters are medians
-// over keyframes (p95 for total_p95_ms) of the per-stage wall times in ms.
+// Arg 1: with an attitude prior (rectified keyframe, guided matching); Arg 2: as 1 over the
+// 0.3 m ortho (upsampled ortho crop). Counters are medians over keyframes (p95 for
+// total_p95_ms) of the per-stage wall times in ms.
 void BM_OrthoRegistration(benchmark::State& state) {
   Fixture& f = GetFixture();
-  const bool with_attitude = state.range(0) == 1;
+  const bool with_attitude = state.range(0) >= 1;
+  const OrthoRegistrar& registrar = state.range(0) == 2 ? *f.coarse_registrar : *f.registrar;
   const CameraModel camera = testing::SceneCamera();
   std::vector<OrthoPrior> priors = f.priors;
   if (with_attitude) {
@@ -78,13 +97,13 @@ void BM_OrthoRegistration(benchmark::State& state) {
   }
   // Warm the tile cache as a running session would.
   for (size_t i = 0; i < f.jpegs.size(); ++i) {
-    (void)f.registrar->RegisterEncoded(f.jpegs[i], camera, priors[i], {});
+    (void)registrar.RegisterEncoded(f.jpegs[i], camera, priors[i], {});
   }
   std::vector<double> stage[8];
   int64_t n = 0, ok = 0;
   for (auto _ : state) {
     const size_t i = static_cast<size_t>(n) % f.jpegs.size();
-    auto r = f.registrar->RegisterEncoded(f.jpegs[i], camera, priors[i], {});
+    auto r = registrar.RegisterEncoded(f.jpegs[i], camera, priors[i], {});
     if (r.ok()) {
       ok += r->success;
       const OrthoTimings& t = r->timings;
@@ -100,7 +119,7 @@ void BM_OrthoRegistration(benchmark::State& state) {
   state.counters["total_p95_ms"] = Median(stage[7], 0.95);
   state.counters["success"] = static_cast<double>(ok) / std::max<int64_t>(1, n);
 }
-BENCHMARK(BM_OrthoRegistration)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->MinTime(3.0);
+BENCHMARK(BM_OrthoRegistration)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->MinTime(3.0);
 
 // Feature extraction alone (the reference), full 1280x720 frame and the resampled frame
 // the registrar extracts from (0.7 * ortho GSD / frame GSD, about 0.57 here).

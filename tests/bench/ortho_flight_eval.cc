@@ -135,6 +135,8 @@ int Main(int argc, char** argv) {
       ->check(CLI::PositiveNumber);
   value("--min-view-px", "OrthoRegistrarOptions.min_view_px")->check(CLI::PositiveNumber);
   value("--max-log-nfa", "OrthoRegistrarOptions.max_log_nfa")->check(CLI::Number);
+  value("--gsd-sigma-fraction", "OrthoRegistrarOptions.ortho_gsd_sigma_fraction")
+      ->check(CLI::NonNegativeNumber);
   value("--yaw-sigma-deg", "Prior heading sigma (>= 180: unknown)")->check(CLI::NonNegativeNumber);
   value("--yaw-offset-deg", "Error added to the prior heading (e.g. 180)")->check(CLI::Number);
   value("--contact", "Object ground contact")->check(CLI::IsMember({"centre", "bottom"}));
@@ -182,6 +184,9 @@ int Main(int argc, char** argv) {
   if (flags.count("--max-upsample")) options.max_ortho_upsample = D(flags["--max-upsample"]);
   if (flags.count("--min-view-px")) options.min_view_px = D(flags["--min-view-px"]);
   if (flags.count("--max-log-nfa")) options.max_log_nfa = D(flags["--max-log-nfa"]);
+  if (flags.count("--gsd-sigma-fraction")) {
+    options.ortho_gsd_sigma_fraction = D(flags["--gsd-sigma-fraction"]);
+  }
   auto registrar = OrthoRegistrar::Create(db->get(), frame, options);
   if (!registrar.ok()) return cli::Fail(std::cerr, kProgram, registrar.status());
 

@@ -4,17 +4,19 @@ geoloc_add_library(NAME integration_testing
   PUBLIC_LINK_LIBS geoloc::testing geoloc::util geoloc::proto geoloc::geo GTest::gtest gRPC::grpc++ absl::strings opencv_core opencv_imgcodecs opencv_imgproc)
 set(integration_bins geoloc-server geoloc-map geoloc-client)
 geoloc_add_test(NAME integration/fly_end_to_end SRCS fly_end_to_end_test.cc
-  LINK_LIBS geoloc::integration_testing geoloc::db absl::strings LABELS integration)
+  LINK_LIBS geoloc::integration_testing geoloc::db absl::strings LABELS integration process)
 geoloc_add_test(NAME integration/bad_input SRCS bad_input_test.cc
-  LINK_LIBS geoloc::integration_testing geoloc::db LABELS integration)
+  LINK_LIBS geoloc::integration_testing geoloc::db LABELS integration process)
 add_dependencies(test_integration_fly_end_to_end ${integration_bins})
 add_dependencies(test_integration_bad_input ${integration_bins})
 geoloc_add_test(NAME integration/shutdown SRCS shutdown_test.cc
-  LINK_LIBS geoloc::integration_testing geoloc::db LABELS integration)
+  LINK_LIBS geoloc::integration_testing geoloc::db LABELS integration process)
 add_dependencies(test_integration_shutdown ${integration_bins})
 geoloc_add_test(NAME integration/ortho_flight SRCS ortho_flight_test.cc
-  LINK_LIBS geoloc::integration_testing geoloc::geo absl::strings LABELS integration)
+  LINK_LIBS geoloc::integration_testing geoloc::geo absl::strings LABELS integration process slow)
 add_dependencies(test_integration_ortho_flight ${integration_bins} geoloc-sim)
 geoloc_add_test(NAME integration/server_logging SRCS server_logging_test.cc
-  LINK_LIBS geoloc::integration_testing LABELS integration)
-add_dependencies(test_integration_server_logging ${integration_bins})
+  LINK_LIBS geoloc::integration_testing LABELS integration process slow)
+if(TARGET test_integration_server_logging)  # absent with GEOLOC_BUILD_TESTS=OFF
+  add_dependencies(test_integration_server_logging ${integration_bins})
+endif()

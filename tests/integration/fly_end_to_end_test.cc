@@ -77,13 +77,14 @@ TEST(FlyEndToEnd, EveryKeyframeAckedPersistedAndHonestlyAnswered) {
   // The L-shaped path makes the VO-to-ENU similarity observable from GNSS: the session must
   // initialise from it before the end of the flight.
   EXPECT_GT(with_position, 0) << fly.output;
-  // Bounds about 1.5x the measured worst errors (printed, and recorded in the test XML).
-  std::printf("measured worst horizontal %.3f m, vertical %.3f m over %d keyframes\n",
+  // The fixture's GNSS is exact, so the answers sit on the truth: measured 0.000 m both ways
+  // (printed, and recorded in the test XML); the bounds leave room for numerics only.
+  std::printf("measured worst horizontal %.2e m, vertical %.2e m over %d keyframes\n",
               worst_horizontal_m, worst_vertical_m, with_position);
   RecordProperty("worst_horizontal_m", std::to_string(worst_horizontal_m));
   RecordProperty("worst_vertical_m", std::to_string(worst_vertical_m));
-  EXPECT_LT(worst_horizontal_m, 3.0);
-  EXPECT_LT(worst_vertical_m, 5.0);
+  EXPECT_LT(worst_horizontal_m, 0.01);
+  EXPECT_LT(worst_vertical_m, 0.01);
 
   // The store's view, read back through the real SQLite file after the server exited.
   auto db = OpenDatabase(map, {.read_only = true});

@@ -68,13 +68,14 @@ TEST(OrthoFlight, SurveyKeyframesAreRegisteredToTheImportedOrthoAndFused) {
     }
   }
   // The ortho fixes must carry the session (GNSS alone cannot initialise a straight line).
-  EXPECT_GE(ortho_localized, kFrames / 2) << fly.output;
-  // Bounds about 1.5x the measured figures (printed, and recorded in the test XML).
+  // Bounds about 1.5x the measured figures (printed, and recorded in the test XML): 10 of 12
+  // keyframes ortho-localized, worst 0.94 m, objects 0.50 m mean over 21.
+  EXPECT_GE(ortho_localized, kFrames - 3) << fly.output;
   std::printf("measured %d/%d ortho-localized, worst horizontal %.3f m\n", ortho_localized,
               kFrames, worst_m);
   RecordProperty("ortho_localized", ortho_localized);
   RecordProperty("worst_horizontal_m", std::to_string(worst_m));
-  EXPECT_LT(worst_m, 3.0);
+  EXPECT_LT(worst_m, 1.4);
 
   // Objects: every static vehicle the client was told about lies near its true position.
   std::map<std::string, Eigen::Vector2d> truth_objects;
@@ -98,7 +99,7 @@ TEST(OrthoFlight, SurveyKeyframesAreRegisteredToTheImportedOrthoAndFused) {
   std::printf("measured object mean error %.3f m over %d static objects\n", sum_m / scored,
               scored);
   RecordProperty("object_mean_error_m", std::to_string(sum_m / scored));
-  EXPECT_LT(sum_m / scored, 1.0) << scored << " objects";
+  EXPECT_LT(sum_m / scored, 0.75) << scored << " objects";
 }
 
 }  // namespace

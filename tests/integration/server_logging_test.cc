@@ -127,7 +127,7 @@ TEST_F(ServerLoggingTest, JsonLinesParseAndWarningLevelFilters) {
   for (const nlohmann::json& r : records) {
     EXPECT_TRUE(r.at("level") == "warning" || r.at("level") == "error") << r;
     const std::string msg = r.at("msg");
-    EXPECT_EQ(msg.find("session start"), std::string::npos) << msg;
+    EXPECT_EQ(msg.find("session start: "), std::string::npos) << msg;
     if (msg.find("Fly stream ended: no session started: FAILED_PRECONDITION") == 0) {
       found_stream_end = true;
       EXPECT_EQ(r.at("file"), "fly_reactor.cc");
