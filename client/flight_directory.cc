@@ -185,6 +185,67 @@ absl::Status ReadAttitude(const fs::path& root, const std::vector<double>& times
       });
 }
 
+absl::Status ReadCameraAttitude(const fs::path& root, const std::vector<double>& times,
+                                FlightDirectory* flight) {
+  std::vector<double> best_dt(times.size(), 1e9);
+  static const char* const kCols[] = {"roll_deg", "pitch_deg", "yaw_deg", "tilt_sigma_deg",
+                                      "yaw_sigma_deg"};
+  return ReadOptional(
+      root, "camera_attitude.csv",
+      {"t", "roll_deg", "pitch_deg", "yaw_deg", "tilt_sigma_deg", "yaw_sigma_deg"}, times, flight,
+      [&](const CsvTable& table, size_t r, std::optional<size_t> index, double dt) -> absl::Status {
+        GEOLOC_ASSIGN_OR_RETURN(const auto v, Doubles(table, r, kCols));
+        const std::string where = table.Where(r);
+        if (v[1] < -90 || v[1] > 90) return Invalid(where, "pitch_deg outside [-90, 90]");
+        if (!(v[3] > 0) || !(v[4] > 0)) return Invalid(where, "sigmas must be > 0");
+        if (!index || dt >= best_dt[*index]) return absl::OkStatus();
+        best_dt[*index] = dt;
+        double yaw = std::fmod(v[2], 360.0);
+        if (yaw < 0) yaw += 360.0;
+        if (yaw >= 360.0) yaw = 0;
+        v1::CameraAttitude* a = flight->frames[*index].keyframe.mutable_camera_attitude();
+        a->set_roll_deg(v[0]);
+        a->set_pitch_deg(v[1]);
+        a->set_yaw_deg(yaw);
+        a->set_tilt_sigma_deg(v[3]);
+        a->set_yaw_sigma_deg(v[4]);
+        return absl::OkStatus();
+      });
+}
+
+// camera_mount.csv: one row `qw,qx,qy,qz` = body_from_cam (normalised; |q| within 1e-2 of 1).
+absl::Status ReadCameraMount(const fs::path& root, FlightDirectory* flight) {
+  const std::string path = (root / "camera_mount.csv").string();
+  std::error_code ec;
+  if (!fs::exists(path, ec)) return absl::OkStatus();
+  CsvReadOptions options;
+  options.comments = true;
+  GEOLOC_ASSIGN_OR_RETURN(const CsvTable table, CsvTable::Read(path, options));
+  static const char* const kCols[] = {"qw", "qx", "qy", "qz"};
+  for (const char* column : kCols) {
+    if (!table.HasColumn(column)) {
+      return Invalid(CsvWhere(path, table.header_line()),
+                     absl::StrCat("expected header 'qw,qx,qy,qz' (no column '", column, "')"));
+    }
+  }
+  if (table.num_rows() != 1) {
+    return Invalid(CsvWhere(path, table.header_line()),
+                   absl::StrCat("expected exactly one data row, got ", table.num_rows()));
+  }
+  GEOLOC_ASSIGN_OR_RETURN(const auto q, Doubles(table, 0, kCols));
+  const double norm = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+  if (std::abs(norm - 1) > 1e-2) {
+    return Invalid(table.Where(0), absl::StrCat("quaternion norm ", norm, " is not 1"));
+  }
+  v1::Quaternion mount;
+  mount.set_w(q[0] / norm);
+  mount.set_x(q[1] / norm);
+  mount.set_y(q[2] / norm);
+  mount.set_z(q[3] / norm);
+  flight->body_from_cam = mount;
+  return absl::OkStatus();
+}
+
 absl::Status ReadDetections(const fs::path& root, const std::vector<double>& times,
                             FlightDirectory* flight) {
   static const char* const kCols[] = {"x_min", "y_min", "x_max", "y_max", "score"};
@@ -255,6 +316,8 @@ absl::StatusOr<FlightDirectory> ReadFlightDirectory(const std::string& dir) {
   }
   GEOLOC_RETURN_IF_ERROR(ReadGnss(root, times, &flight));
   GEOLOC_RETURN_IF_ERROR(ReadAttitude(root, times, &flight));
+  GEOLOC_RETURN_IF_ERROR(ReadCameraAttitude(root, times, &flight));
+  GEOLOC_RETURN_IF_ERROR(ReadCameraMount(root, &flight));
   GEOLOC_RETURN_IF_ERROR(ReadDetections(root, times, &flight));
   GEOLOC_RETURN_IF_ERROR(ReadMapPoints(root, times, &flight));
   return flight;

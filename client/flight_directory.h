@@ -19,6 +19,12 @@
 //                    1-sigma metres > 0).
 //   attitude.csv     optional. Header `t,roll_deg,pitch_deg,yaw_deg,sigma_deg` (body in ENU,
 //                    ZYX; yaw clockwise from north, wrapped into [0, 360); sigma > 0).
+//   camera_attitude.csv optional. Header `t,roll_deg,pitch_deg,yaw_deg,tilt_sigma_deg,
+//                    yaw_sigma_deg`: the camera's own (gimbal) attitude, as v1::CameraAttitude
+//                    (yaw of the optical axis clockwise from north, pitch -90 = nadir; sigmas
+//                    > 0, yaw_sigma >= 180 = heading unknown). geoloc-photos import writes it.
+//   camera_mount.csv optional. Header `qw,qx,qy,qz`, one row: body_from_cam (camera axes to
+//                    body FRD axes), sent as SessionStart.body_from_cam.
 //   detections.csv   optional. Header `t,track_id,class_name,x_min,y_min,x_max,y_max,score`
 //                    (box in pixels, min <= max; score in [0, 1]).
 //   map_points.csv   optional. Header `t,point_id,x,y,z,u,v` (point in the VO frame, VO
@@ -30,6 +36,7 @@
 #pragma once
 
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -46,6 +53,7 @@ struct FlightFrame {
 struct FlightDirectory {
   std::string root;
   v1::CameraIntrinsics camera;
+  std::optional<v1::Quaternion> body_from_cam;  // camera_mount.csv, when present
   std::vector<FlightFrame> frames;
   // File name -> rows whose t matched no keyframe (ignored); absent when all matched.
   std::map<std::string, int> unmatched_rows;

@@ -99,6 +99,33 @@ TEST_F(FlightDirectoryTest, AttachesOptionalFilesByTime) {
   EXPECT_EQ(f->unmatched_rows.count("detections.csv"), 0u);
 }
 
+TEST_F(FlightDirectoryTest, ReadsCameraAttitudeAndMount) {
+  Write("camera_attitude.csv",
+        "t,roll_deg,pitch_deg,yaw_deg,tilt_sigma_deg,yaw_sigma_deg\n100.5,0.5,-89,-90,1,180\n");
+  Write("camera_mount.csv", "qw,qx,qy,qz\n0.7071068,0,0.7071068,0\n");
+  absl::StatusOr<FlightDirectory> f = Read();
+  ASSERT_TRUE(f.ok()) << f.status();
+  EXPECT_FALSE(f->frames[0].keyframe.has_camera_attitude());
+  const v1::Keyframe& k1 = f->frames[1].keyframe;
+  ASSERT_TRUE(k1.has_camera_attitude());
+  EXPECT_DOUBLE_EQ(k1.camera_attitude().pitch_deg(), -89);
+  EXPECT_DOUBLE_EQ(k1.camera_attitude().yaw_deg(), 270);  // wrapped into [0, 360)
+  EXPECT_DOUBLE_EQ(k1.camera_attitude().tilt_sigma_deg(), 1);
+  EXPECT_DOUBLE_EQ(k1.camera_attitude().yaw_sigma_deg(), 180);
+  ASSERT_TRUE(f->body_from_cam.has_value());
+  EXPECT_NEAR(f->body_from_cam->w(), std::sqrt(0.5), 1e-9);  // normalised on read
+  EXPECT_NEAR(f->body_from_cam->y(), std::sqrt(0.5), 1e-9);
+
+  Write("camera_mount.csv", "qw,qx,qy,qz\n2,0,0,0\n");
+  EXPECT_THAT(ErrorOf(), HasSubstr("camera_mount.csv:2: quaternion norm 2 is not 1"));
+  Write("camera_mount.csv", "qw,qx,qy,qz\n1,0,0,0\n1,0,0,0\n");
+  EXPECT_THAT(ErrorOf(), HasSubstr("expected exactly one data row, got 2"));
+  fs::remove(root_ / "camera_mount.csv");
+  Write("camera_attitude.csv",
+        "t,roll_deg,pitch_deg,yaw_deg,tilt_sigma_deg,yaw_sigma_deg\n100.5,0,-89,0,0,10\n");
+  EXPECT_THAT(ErrorOf(), HasSubstr("camera_attitude.csv:2: sigmas must be > 0"));
+}
+
 TEST_F(FlightDirectoryTest, OptionalFilesAreRfc4180WithColumnsByName) {
   // Columns reordered, an extra column, CRLF line ends, a quoted class name holding a comma
   // and a quote, and a '#' comment line.

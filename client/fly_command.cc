@@ -94,6 +94,7 @@ int RunFly(const FlyOptions& options, std::ostream& out, std::ostream& err) {
   v1::SessionStart start;
   start.set_drone_id(options.drone_id);
   *start.mutable_camera() = flight->camera;
+  if (flight->body_from_cam) *start.mutable_body_from_cam() = *flight->body_from_cam;
   start.set_store_images(options.store_images);
   absl::StatusOr<v1::SessionAccepted> accepted = (*client)->StartSession(start);
   if (!accepted.ok()) {

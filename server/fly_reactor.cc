@@ -97,11 +97,15 @@ void FlyReactor::OnReadDone(bool ok) {
       finish_requested_ = true;
       final_status_ = grpc::Status::OK;
       SubmitLocked([this] {
+        // One last full optimization so the tail of the flight after the last scheduled solve
+        // is smoothed too; its corrections go out before the stream finishes.
+        std::vector<v1::FlightUpdate> updates;
+        if (session_->started()) updates = session_->Optimize();
         if (absl::Status s = session_->End(); !s.ok()) {
           absl::MutexLock inner(&mutex_);
           final_status_ = ToGrpcStatus(s);
         }
-        return std::vector<v1::FlightUpdate>{};
+        return updates;
       });
       MaybeFinishLocked();
       return;

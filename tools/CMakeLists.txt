@@ -28,3 +28,5 @@ geoloc_add_executable(NAME geoloc-photos SRCS photos_main.cc LINK_LIBS geoloc::p
 geoloc_add_test(NAME tools/posed_frame SRCS posed_frame_test.cc LINK_LIBS geoloc::tools)
 geoloc_add_test(NAME tools/orthorectify SRCS orthorectify_test.cc
   LINK_LIBS geoloc::tools geoloc::testing opencv_imgproc)
+geoloc_add_test(NAME tools/photo_import SRCS photo_import_test.cc
+  LINK_LIBS geoloc::tools geoloc::testing exiv2lib opencv_imgcodecs)

@@ -19,6 +19,7 @@
 #include "tools/batch_localize.h"
 #include "tools/geoid.h"
 #include "tools/orthorectify.h"
+#include "tools/photo_import.h"
 #include "tools/posed_frame.h"
 
 namespace geoloc {
@@ -308,6 +309,17 @@ int PhotosMain(int argc, char** argv) {
   l->add_flag("--engine-only", loc.engine_only, "skip the baseline");
   l->add_flag("--baseline-only", loc.baseline_only, "skip the engine");
 
+  std::string import_dir, import_out;
+  PhotoImportOptions import_options;
+  CLI::App* im = app.add_subcommand("import", "a folder of geotagged JPEGs -> a flight directory");
+  im->add_option("photos", import_dir, "folder of .jpg photos (EXIF GPS, DJI XMP)")->required();
+  im->add_option("--out", import_out, "flight directory to create")->required();
+  im->add_option("--camera", import_options.camera_yaml, "camera.yaml to use instead of EXIF");
+  im->add_option("--horizontal-sigma-m", import_options.horizontal_sigma_m, "GNSS 1-sigma (5)");
+  im->add_option("--vertical-sigma-m", import_options.vertical_sigma_m, "GNSS 1-sigma (10)");
+  im->add_option("--tilt-sigma-deg", import_options.tilt_sigma_deg, "gimbal pitch/roll (2)");
+  im->add_option("--yaw-sigma-deg", import_options.yaw_sigma_deg, "gimbal yaw (30)");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -316,6 +328,17 @@ int PhotosMain(int argc, char** argv) {
   absl::Status status;
   if (o->parsed()) status = RunOrthorectify(ortho);
   if (l->parsed()) status = RunLocalizeCommand(loc);
+  if (im->parsed()) {
+    auto report = ImportPhotoSet(import_dir, import_out, import_options);
+    if (report.ok()) {
+      std::fprintf(stdout,
+                   "%s: %d photos, %d with GPS (heights: EXIF GPSAltitude + EGM96 = ellipsoidal), "
+                   "%d with gimbal attitude; camera from %s\n",
+                   import_out.c_str(), report->photos, report->with_gps, report->with_gimbal,
+                   report->camera_source.c_str());
+    }
+    status = report.status();
+  }
   if (!status.ok()) {
     std::fprintf(stderr, "geoloc-photos: %s\n", status.ToString().c_str());
     return 1;

@@ -1,9 +1,7 @@
 # The interface every localization engine implements (Engine, KeyframeInput, FixCandidate).
-# Links the ortho library only for CameraModel / DetectionBox (engine/localization/ortho_types.h)
-# until those move under common/.
 geoloc_add_library(NAME engine_core
   SRCS keyframe_input.cc
-  PUBLIC_LINK_LIBS geoloc::image geoloc::geometry geoloc::map geoloc::localization Eigen3::Eigen
+  PUBLIC_LINK_LIBS geoloc::image geoloc::geometry geoloc::map Eigen3::Eigen
     opencv_core absl::status absl::statusor absl::synchronization
   PRIVATE_LINK_LIBS opencv_imgcodecs)
 geoloc_add_test(NAME engine_core/keyframe_input SRCS keyframe_input_test.cc

@@ -19,9 +19,7 @@
 #include "absl/status/statusor.h"
 #include "absl/synchronization/mutex.h"
 #include "common/image/feature_extractor.h"
-// CameraModel and DetectionBox are shared by every engine but still live with the ortho types;
-// moving them under common/ would let this interface drop its link to the ortho library.
-#include "engine/localization/ortho_types.h"
+#include "common/image/camera_model.h"
 
 namespace geoloc::engine {
 

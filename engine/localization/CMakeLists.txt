@@ -35,6 +35,10 @@ geoloc_add_test(NAME localization/object_geolocator SRCS object_geolocator_test.
 geoloc_add_test(NAME localization/ortho_model SRCS ortho_model_test.cc
   LINK_LIBS geoloc::localization geoloc::testing opencv_imgcodecs opencv_calib3d
   LABELS unit realdata)
-# Wrong-place calibration of the acceptance test (1,000 trials, about a minute or more).
+# Wrong-place calibration of the acceptance test (1,000 wrong-place trials + a permissive subset).
 geoloc_add_test(NAME localization/ortho_acceptance SRCS ortho_acceptance_test.cc
   LINK_LIBS geoloc::localization geoloc::testing opencv_imgproc opencv_imgcodecs LABELS slow)
+if(GEOLOC_BUILD_TESTS)
+  # 1,300 registrations: several minutes on one free core, more on a loaded machine.
+  set_tests_properties(localization/ortho_acceptance PROPERTIES TIMEOUT 900)
+endif()

@@ -5,6 +5,7 @@
 // when the data set is absent). A false acceptance is a success more than 3 m from the truth;
 // at most 1 in 1,000 trials is allowed. A permissive threshold (max_log_nfa = 0) on a subset
 // shows where chance registrations score, i.e. the margin of the default.
+#include <cstdlib>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -68,14 +69,27 @@ void Trial(const OrthoRegistrar& registrar, const cv::Mat& frame, const CameraMo
 }
 
 void Print(const char* what, const TrialStats& s) {
+  std::fflush(stdout);
   std::printf("%s: %d trials, %d false acceptances (strongest log10 NFA %.1f), %d correct "
               "(search reached the truth), mean %.0f ms\n",
               what, s.trials, s.accepted_false, s.min_false_log_nfa, s.accepted_correct,
               s.sum_ms / std::max(1, s.trials));
+  std::fflush(stdout);
+}
+
+// GEOLOC_WRONG_PLACE_FULL=1 runs the full calibration set (40 synthetic frames x 20 priors +
+// 20 real frames x 10 priors, > 1,000 trials, about half an hour on one core); the default is
+// a 5 + 4 frame subset that CTest can afford, where any false acceptance fails.
+bool FullRun() {
+  const char* v = std::getenv("GEOLOC_WRONG_PLACE_FULL");
+  return v != nullptr && std::string(v) == "1";
 }
 
 TEST(OrthoAcceptanceTest, WrongPlaceTrialsOnSyntheticAndRealOrthos) {
   cv::setNumThreads(1);
+  const bool full = FullRun();
+  const int synthetic_frames = full ? 40 : 5;
+  const int real_frames = full ? 20 : 4;
   TrialStats total_default, total_permissive;
   OrthoRegistrarOptions permissive;
   permissive.max_log_nfa = 0;
@@ -93,7 +107,7 @@ TEST(OrthoAcceptanceTest, WrongPlaceTrialsOnSyntheticAndRealOrthos) {
     ASSERT_TRUE(registrar.ok() && loose.ok());
     std::mt19937 rng(7);
     std::uniform_real_distribution<double> unit(0, 1);
-    const int frames = 40, per_frame = 20;
+    const int frames = synthetic_frames, per_frame = 20;
     for (int f = 0; f < frames; ++f) {
       const Rigid3d truth = LookDownPose(-150 + 300 * unit(rng), -150 + 300 * unit(rng),
                                          30 + 40 * unit(rng), 360 * unit(rng), 12 * unit(rng));
@@ -108,7 +122,7 @@ TEST(OrthoAcceptanceTest, WrongPlaceTrialsOnSyntheticAndRealOrthos) {
         const int kind = k % 3;
         const double sigma = k % 2 ? 5 : 20;
         Trial(**registrar, frame, camera, truth, shift, bearing, kind, sigma, &total_default);
-        if (f < 10) {
+        if (f < (full ? 5 : 1)) {
           Trial(**loose, frame, camera, truth, shift, bearing, kind, sigma, &total_permissive);
         }
       }
@@ -169,7 +183,7 @@ TEST(OrthoAcceptanceTest, WrongPlaceTrialsOnSyntheticAndRealOrthos) {
     int correct_pairs = 0;
     std::mt19937 rng(9);
     std::uniform_real_distribution<double> unit(0, 1);
-    for (int f = 0; f < 20; ++f) {
+    for (int f = 0; f < real_frames; ++f) {
       const Tile& tile = tiles[f % 2];
       // A camera over the tile's inner part, 25-45 m up, nadir (so the footprint stays in it).
       const Eigen::Vector3d centre = tile.enu_from_px * Eigen::Vector3d(
@@ -224,15 +238,16 @@ TEST(OrthoAcceptanceTest, WrongPlaceTrialsOnSyntheticAndRealOrthos) {
           return true;
         }());
         Trial(**registrar, image, camera, truth, shift, bearing, k % 3, k % 2 ? 5 : 20, &real);
-        if (f < 10) {
+        if (f < (full ? 5 : 1)) {
           Trial(**loose, image, camera, truth, shift, bearing, k % 3, k % 2 ? 5 : 20, &real_loose);
         }
       }
     }
     Print("real tiles, default threshold", real);
     Print("real tiles, max_log_nfa 0", real_loose);
-    std::printf("real tiles: %d/20 correct pairs registered within 1 m\n", correct_pairs);
-    EXPECT_GE(correct_pairs, 18);
+    std::printf("real tiles: %d/%d correct pairs registered within 1 m\n", correct_pairs,
+                real_frames);
+    EXPECT_GE(correct_pairs * 10, real_frames * 9);  // >= 90 %
     real_trials = real.trials;
     total_default.trials += real.trials;
     total_default.accepted_false += real.accepted_false;
@@ -243,7 +258,7 @@ TEST(OrthoAcceptanceTest, WrongPlaceTrialsOnSyntheticAndRealOrthos) {
   }
   Print("synthetic, max_log_nfa 0", total_permissive);
   Print("all, default threshold", total_default);
-  EXPECT_GE(total_default.trials, 800 + real_trials);
+  EXPECT_GE(total_default.trials, synthetic_frames * 20 + real_trials);
   EXPECT_LE(total_default.accepted_false * 1000, total_default.trials);  // <= 1 per 1,000
 }
 

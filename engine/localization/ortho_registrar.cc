@@ -238,10 +238,9 @@ absl::StatusOr<OrthoRegistration> OrthoRegistrar::Register(
   const std::vector<DetectionBox> no_boxes;
   const std::vector<DetectionBox>& masked = options_.filter_vehicles ? detections : no_boxes;
   Attempt best;
-  for (const Hypothesis& hypothesis : hypotheses) {
+  for (Hypothesis hypothesis : hypotheses) {
     const double agl_h = hypothesis.agl;
     const double kf_gsd = agl_h / cos_tilt / focal;
-    const double matching_gsd = hypothesis.upsampled ? fine_gsd : native_gsd;
     if (hypothesis.upsampled && !upsampled) {
       t = Clock::now();
       // Only what the keyframe can see: with an attitude prior its footprint under the prior,
@@ -280,11 +279,12 @@ absl::StatusOr<OrthoRegistration> OrthoRegistrar::Register(
         }
       }
       // Map grid as much coarser than the keyframe as natively (matching_gsd_ratio), at most
-      // 2500 px a side.
+      // kMaxRenderPx a side: a wide search without attitude would otherwise cost seconds.
+      constexpr double kMaxRenderPx = 1024;
       const double side_m = std::max(region.max_east_m - region.min_east_m,
                                      region.max_north_m - region.min_north_m);
       const double map_gsd =
-          std::max(fine_gsd / options_.matching_gsd_ratio, side_m / 2500.0);
+          std::max(fine_gsd / options_.matching_gsd_ratio, side_m / kMaxRenderPx);
       EnuGrid render;
       render.min_east_m = region.min_east_m;
       render.max_north_m = region.max_north_m;
@@ -296,12 +296,26 @@ absl::StatusOr<OrthoRegistration> OrthoRegistrar::Register(
       FeatureOptions map_features = options_.features;
       map_features.max_features = options_.upsampled_max_features;
       map_features.affine_tilts = 0;
-      absl::StatusOr<ReferenceSet> rendered =
-          RenderedReference(*tiles, render, map_features, options_.root_sift);
-      if (!rendered.ok()) return rendered.status();
-      upsampled = make_side(std::move(*rendered), map_gsd);
+      if (map_gsd > ortho_gsd / 1.25) {
+        // Not meaningfully finer than the stored features: the native attempt stands alone.
+        upsampled = MapSide();
+      } else {
+        absl::StatusOr<ReferenceSet> rendered =
+            RenderedReference(*tiles, render, map_features, options_.root_sift);
+        if (!rendered.ok()) return rendered.status();
+        upsampled = make_side(std::move(*rendered), map_gsd);
+      }
       times.map_ms += MsSince(t);
     }
+    if (hypothesis.upsampled && upsampled->set.enu.empty()) {
+      if (!try_native) {
+        // The native attempt was left out for this upsampled one: run it instead.
+        hypothesis.upsampled = false;
+      } else {
+        continue;
+      }
+    }
+    const double matching_gsd = hypothesis.upsampled ? fine_gsd : native_gsd;
     const MapSide& side = hypothesis.upsampled ? *upsampled : native;
     const ReferenceSet& reference = side.set;
     const EnuGrid& grid = side.grid;
