@@ -6,14 +6,13 @@ geoloc_add_library(NAME client
     latency_stats.cc
     pose_tracker.cc
     geoloc_client.cc
-    text_table.cc
   PUBLIC_LINK_LIBS geoloc::proto absl::status absl::statusor absl::strings absl::str_format
     Threads::Threads)
 
 # Ground-station side file formats: camera.yaml (yaml-cpp), the flight directory (CSV) and the
 # results files (CSV, GeoJSON / JSON via nlohmann-json). Kept out of the thin client library.
 geoloc_add_library(NAME client_io
-  SRCS camera_yaml.cc flight_directory.cc results_writer.cc
+  SRCS camera_yaml.cc flight_directory.cc results_writer.cc text_table.cc
   PUBLIC_LINK_LIBS geoloc::client geoloc::util
   PRIVATE_LINK_LIBS yaml-cpp nlohmann_json::nlohmann_json)
 

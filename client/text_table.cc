@@ -5,6 +5,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "common/util/csv.h"
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
@@ -34,18 +35,7 @@ bool IsSkipped(absl::string_view line) {
 std::string Where(const std::string& path, int line) { return absl::StrCat(path, ":", line, ": "); }
 
 absl::StatusOr<std::string> ReadFileBytes(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    std::error_code ec;
-    if (!std::filesystem::exists(path, ec)) {
-      return absl::NotFoundError(absl::StrCat(path, ": no such file"));
-    }
-    return absl::InvalidArgumentError(absl::StrCat(path, ": cannot open for reading"));
-  }
-  std::ostringstream out;
-  out << in.rdbuf();
-  if (in.bad()) return absl::InvalidArgumentError(absl::StrCat("error reading ", path));
-  return out.str();
+  return ReadTextFile(path);  // common/util: binary-safe, NOT_FOUND for a missing file
 }
 
 absl::StatusOr<std::vector<TextRow>> ReadWhitespaceTable(const std::string& path,

@@ -35,7 +35,6 @@ install(FILES
     ${PROJECT_SOURCE_DIR}/client/latency_stats.h
     ${PROJECT_SOURCE_DIR}/client/pose_math.h
     ${PROJECT_SOURCE_DIR}/client/pose_tracker.h
-    ${PROJECT_SOURCE_DIR}/client/text_table.h
   DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/client)
 install(DIRECTORY ${PROJECT_BINARY_DIR}/proto/geoloc/v1/
   DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/geoloc/v1

@@ -1,5 +1,8 @@
 #include "tools/photos_cli.h"
 
+#include <iostream>
+#include <optional>
+
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
@@ -8,6 +11,7 @@
 #include <CLI/CLI.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "common/util/cli.h"
 #include "absl/strings/ascii.h"
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
@@ -320,11 +324,10 @@ int PhotosMain(int argc, char** argv) {
   im->add_option("--tilt-sigma-deg", import_options.tilt_sigma_deg, "gimbal pitch/roll (2)");
   im->add_option("--yaw-sigma-deg", import_options.yaw_sigma_deg, "gimbal yaw (30)");
 
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? 0 : 2;
-  }
+  app.name("geoloc-photos");
+  cli::AddVersionFlags(app);
+  std::vector<std::string> args(argv + 1, argv + argc);
+  if (const std::optional<int> exit = cli::Parse(app, args, std::cout, std::cerr)) return *exit;
   absl::Status status;
   if (o->parsed()) status = RunOrthorectify(ortho);
   if (l->parsed()) status = RunLocalizeCommand(loc);
@@ -339,10 +342,7 @@ int PhotosMain(int argc, char** argv) {
     }
     status = report.status();
   }
-  if (!status.ok()) {
-    std::fprintf(stderr, "geoloc-photos: %s\n", status.ToString().c_str());
-    return 1;
-  }
+  if (!status.ok()) return cli::Fail(std::cerr, "geoloc-photos", status);
   return 0;
 }
 

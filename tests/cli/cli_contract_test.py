@@ -37,6 +37,7 @@ def main():
         "geoloc-sim": ["world", "flight"],
         "geoloc-eval": [],
         "geoloc-server": [],
+        "geoloc-photos": ["orthorectify", "localize", "import"],
     }
     if with_ortho_eval:
         programs["geoloc-ortho-eval"] = []
@@ -56,6 +57,9 @@ def main():
         "geoloc-server": [["--map", missing + ".sqlite", "--listen", "127.0.0.1:0"],
                           ["--map", "m.sqlite", "--config", missing + ".yaml"]],
         "geoloc-ortho-eval": [["--map", missing + ".sqlite", "--flight", missing]],
+        "geoloc-photos": [["import", missing, "--out", os.path.join(tmp, "photos_flight")],
+                          ["localize", "--map", missing + ".sqlite", "--photos", missing,
+                           "--out", os.path.join(tmp, "photos_out")]],
     }
     checked = 0
     for program, commands in programs.items():
