@@ -48,18 +48,30 @@ std::optional<Eigen::Vector3d> CentreGround(const OrthoRegistrar& registrar,
                           std::min(range, 50000.0));
 }
 
-}  // namespace
+// The map file opened read-only, with its local ENU frame.
+struct OpenMap {
+  std::unique_ptr<SqliteDatabase> db;
+  LocalFrame frame;
+};
 
-absl::StatusOr<std::vector<TrialOutcome>> RunLocalize(const std::string& map_path,
-                                                      const std::vector<LocalizeQuery>& queries,
-                                                      const LocalizeOptions& options) {
+absl::StatusOr<OpenMap> OpenMapReadOnly(const std::string& map_path) {
   DatabaseOptions read_only;
   read_only.read_only = true;
   GEOLOC_ASSIGN_OR_RETURN(std::unique_ptr<SqliteDatabase> db,
                           SqliteDatabase::Open(map_path, read_only));
   GEOLOC_ASSIGN_OR_RETURN(const MapMeta meta, db->GetMapMeta());
-  const LocalFrame frame(
-      {meta.origin_latitude_deg, meta.origin_longitude_deg, meta.origin_height_m});
+  LocalFrame frame({meta.origin_latitude_deg, meta.origin_longitude_deg, meta.origin_height_m});
+  return OpenMap{std::move(db), std::move(frame)};
+}
+
+}  // namespace
+
+absl::StatusOr<std::vector<TrialOutcome>> RunLocalize(const std::string& map_path,
+                                                      const std::vector<LocalizeQuery>& queries,
+                                                      const LocalizeOptions& options) {
+  GEOLOC_ASSIGN_OR_RETURN(OpenMap map, OpenMapReadOnly(map_path));
+  const std::unique_ptr<SqliteDatabase>& db = map.db;
+  const LocalFrame& frame = map.frame;
   // The engine exactly as the server builds it by default: same options, same code.
   GEOLOC_ASSIGN_OR_RETURN(std::unique_ptr<OrthoRegistrar> registrar,
                           OrthoRegistrar::Create(db.get(), frame, OrthoRegistrarOptions()));
@@ -189,13 +201,9 @@ absl::StatusOr<std::string> WriteLocalizeResults(const std::string& out_dir,
   std::error_code ec;
   std::filesystem::create_directories(out_dir, ec);
   if (ec) return absl::InvalidArgumentError(absl::StrCat("cannot create ", out_dir, ": ", ec.message()));
-  DatabaseOptions read_only;
-  read_only.read_only = true;
-  GEOLOC_ASSIGN_OR_RETURN(std::unique_ptr<SqliteDatabase> db,
-                          SqliteDatabase::Open(map_path, read_only));
-  GEOLOC_ASSIGN_OR_RETURN(const MapMeta meta, db->GetMapMeta());
-  const LocalFrame frame(
-      {meta.origin_latitude_deg, meta.origin_longitude_deg, meta.origin_height_m});
+  GEOLOC_ASSIGN_OR_RETURN(OpenMap map, OpenMapReadOnly(map_path));
+  const std::unique_ptr<SqliteDatabase>& db = map.db;
+  const LocalFrame& frame = map.frame;
   // Wrong-answer threshold from the finest ortho GSD under the queries.
   double fa_m = options.false_accept_m;
   if (fa_m <= 0) {
