@@ -177,7 +177,7 @@ ortho:
   # Footprint radius without altitude
   default_footprint_radius_m: 60
   # Largest footprint radius
-  max_footprint_radius_m: 300
+  max_footprint_radius_m: 5000
   # Keyframe resampled to this times the ortho GSD
   matching_gsd_ratio: 0.7
   # Rectify onto the ground by the attitude prior

@@ -21,7 +21,7 @@ geoloc_add_library(NAME tools
 geoloc_add_library(NAME photos_cli
   SRCS photos_cli.cc
   PUBLIC_LINK_LIBS geoloc::tools
-  PRIVATE_LINK_LIBS geoloc::client_io geoloc::util CLI11::CLI11 opencv_imgcodecs absl::strings
+  PRIVATE_LINK_LIBS geoloc::client_io geoloc::server geoloc::util CLI11::CLI11 opencv_imgcodecs absl::strings
     absl::str_format)
 geoloc_add_executable(NAME geoloc-photos SRCS photos_main.cc LINK_LIBS geoloc::photos_cli)
 

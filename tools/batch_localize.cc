@@ -66,15 +66,30 @@ absl::StatusOr<OpenMap> OpenMapReadOnly(const std::string& map_path) {
 
 }  // namespace
 
+Eigen::Quaterniond GimbalLikePrior(const Eigen::Quaterniond& truth, double tilt_sigma_deg,
+                                   double yaw_sigma_deg, std::mt19937* rng) {
+  std::normal_distribution<double> normal(0, 1);
+  std::uniform_real_distribution<double> any(-M_PI, M_PI);
+  const double d2r = M_PI / 180;
+  const double yaw = yaw_sigma_deg >= 180 ? any(*rng) : normal(*rng) * yaw_sigma_deg * d2r;
+  const double east = normal(*rng) * tilt_sigma_deg * d2r;
+  const double north = normal(*rng) * tilt_sigma_deg * d2r;
+  const Eigen::Quaterniond error = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) *
+                                   Eigen::AngleAxisd(east, Eigen::Vector3d::UnitX()) *
+                                   Eigen::AngleAxisd(north, Eigen::Vector3d::UnitY());
+  return (error * truth).normalized();
+}
+
 absl::StatusOr<std::vector<TrialOutcome>> RunLocalize(const std::string& map_path,
                                                       const std::vector<LocalizeQuery>& queries,
                                                       const LocalizeOptions& options) {
   GEOLOC_ASSIGN_OR_RETURN(OpenMap map, OpenMapReadOnly(map_path));
   const std::unique_ptr<SqliteDatabase>& db = map.db;
   const LocalFrame& frame = map.frame;
-  // The engine exactly as the server builds it by default: same options, same code.
+  // The engine exactly as the server builds it: same options (the server's ortho.* section when
+  // given), same code.
   GEOLOC_ASSIGN_OR_RETURN(std::unique_ptr<OrthoRegistrar> registrar,
-                          OrthoRegistrar::Create(db.get(), frame, OrthoRegistrarOptions()));
+                          OrthoRegistrar::Create(db.get(), frame, options.engine));
   std::mt19937 rng(options.seed);
   std::uniform_real_distribution<double> shift(options.wrong_shift_min_m,
                                                options.wrong_shift_max_m);
@@ -137,15 +152,23 @@ absl::StatusOr<std::vector<TrialOutcome>> RunLocalize(const std::string& map_pat
         } else {
           o.engine.status = OrthoStatusName(r->status);
           o.engine.reason = r->reason;
+          o.engine.attempts = r->attempts;
           o.engine.inliers = r->inliers;
           o.engine.registered = r->success;
           if (r->success) {
             const Eigen::Vector3d c = r->enu_from_cam.translation;
             o.engine.camera_enu = c;
-            const cv::Point2d u = q.camera.Undistort(
-                {0.5 * (q.camera.width - 1), 0.5 * (q.camera.height - 1)});
-            const cv::Vec3d g = r->ground_from_image * cv::Vec3d(u.x, u.y, 1);
-            o.engine.centre_enu = Eigen::Vector2d(g[0] / g[2], g[1] / g[2]);
+            // The engine answers a pose: its centre point is that pose's centre ray on the
+            // terrain, as the truth's (the registration's plane model, ground_from_image, is off
+            // by metres on an oblique view over relief; the fallback when the ray misses).
+            if (auto ground = CentreGround(*registrar, q.camera, r->enu_from_cam)) {
+              o.engine.centre_enu = ground->head<2>();
+            } else {
+              const cv::Point2d u = q.camera.Undistort(
+                  {0.5 * (q.camera.width - 1), 0.5 * (q.camera.height - 1)});
+              const cv::Vec3d g = r->ground_from_image * cv::Vec3d(u.x, u.y, 1);
+              o.engine.centre_enu = Eigen::Vector2d(g[0] / g[2], g[1] / g[2]);
+            }
             const Eigen::Vector3d e = c - q.truth_position_enu;
             o.engine.camera_h_error_m = e.head<2>().norm();
             o.engine.camera_3d_error_m = e.norm();
@@ -210,7 +233,8 @@ absl::StatusOr<std::string> WriteLocalizeResults(const std::string& out_dir,
     double gsd = 0;
     for (const TrialOutcome& o : outcomes) {
       if (!o.truth_centre_known) continue;
-      auto g = OrthoGsdAround(db.get(), frame, o.truth_centre_enu.x(), o.truth_centre_enu.y(), 10);
+      // Tiles near the centre (an aerial frame's centre may lie beyond the reference's edge).
+      auto g = OrthoGsdAround(db.get(), frame, o.truth_centre_enu.x(), o.truth_centre_enu.y(), 2000);
       if (g.ok()) gsd = std::max(gsd, *g);
     }
     fa_m = std::max(10.0, 5 * gsd);
@@ -272,11 +296,10 @@ absl::StatusOr<std::string> WriteLocalizeResults(const std::string& out_dir,
         ++trials;
         if (m.registered) {
           ++accepted;
-          // The engine answers a camera position: wrong when that is off (its image-centre
-          // point on an oblique view amplifies sub-degree tilt errors); the baseline has only
-          // the image-centre point.
-          const double error = method == "engine" ? m.camera_h_error_m : m.centre_error_m;
-          if (!(error <= fa_m)) ++wrong;
+          // Wrong place: the ground the answer claims to see (the image-centre point, which both
+          // methods give) is off. The engine's camera position is scored apart (errors, NEES):
+          // from 5 km a 0.5 degree tilt error moves it 40 m while the footprint is right.
+          if (!(m.centre_error_m <= fa_m)) ++wrong;
         }
         continue;
       }
@@ -288,7 +311,7 @@ absl::StatusOr<std::string> WriteLocalizeResults(const std::string& out_dir,
                            {"camera_h_error_m", Num(m.camera_h_error_m)},
                            {"camera_3d_error_m", Num(m.camera_3d_error_m)},
                            {"sigma_h_m", Num(m.sigma_h_m)}, {"nees_3d", Num(m.nees_3d)},
-                           {"ms", m.ms}};
+                           {"ms", m.ms}, {"attempts", m.attempts}};
       if (!m.registered) continue;
       ++registered;
       // "Placed within": the camera position for the engine, the image-centre ground point for

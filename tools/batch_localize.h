@@ -7,6 +7,7 @@
 #pragma once
 
 #include <optional>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -15,6 +16,7 @@
 
 #include "absl/status/statusor.h"
 #include "common/geometry/rigid3.h"
+#include "engine/localization/ortho_registrar_options.h"
 #include "engine/localization/ortho_types.h"
 #include "tools/sift_baseline.h"
 
@@ -34,18 +36,26 @@ struct LocalizeQuery {
   double tilt_sigma_deg = 2, yaw_sigma_deg = 10;
 };
 
+// An attitude prior as a real gimbal reads it: `truth` (enu_from_cam) with a seeded error of the
+// stated 1-sigmas, tilt about the ENU east and north axes, heading about up (any heading when
+// yaw_sigma_deg >= 180).
+Eigen::Quaterniond GimbalLikePrior(const Eigen::Quaterniond& truth, double tilt_sigma_deg,
+                                   double yaw_sigma_deg, std::mt19937* rng);
+
 struct LocalizeOptions {
   int wrong_place_trials = 0;  // per query
   double wrong_shift_min_m = 50, wrong_shift_max_m = 500;
   double false_accept_m = 0;   // error counted as a wrong answer; 0: max(10 m, 5 x ortho GSD)
   uint32_t seed = 1;
   BaselineOptions baseline;
+  OrthoRegistrarOptions engine;  // the server's defaults unless --config / --set say otherwise
   bool run_engine = true, run_baseline = true;
 };
 
 struct MethodOutcome {
   bool ran = false, registered = false;
   std::string status, reason;
+  std::vector<std::string> attempts;  // engine: every hypothesis tried and why it failed
   int inliers = 0;
   double centre_error_m = NAN;       // horizontal, image-centre ground point
   double camera_h_error_m = NAN;     // engine only

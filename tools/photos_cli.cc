@@ -20,6 +20,7 @@
 #include "common/util/status_macros.h"
 #include "db/importers/ortho_importer.h"
 #include "db/sqlite_database.h"
+#include "server/server_options.h"
 #include "tools/batch_localize.h"
 #include "tools/geoid.h"
 #include "tools/orthorectify.h"
@@ -153,6 +154,8 @@ absl::Status RunOrthorectify(const OrthoArgs& a) {
 
 struct LocalizeArgs {
   std::string map, cameras, poses, pose_crs, out, vertical = "ellipsoidal", attitude = "known";
+  std::string config;              // server YAML: its ortho.* section configures the engine
+  std::vector<std::string> set;    // KEY=VALUE server options on top (e.g. ortho.min_inliers=10)
   std::vector<std::string> photos;
   double prior_sigma = 10, prior_offset = 0, tilt_sigma = 2, yaw_sigma = 10;
   int wrong_place = 0;
@@ -209,12 +212,16 @@ absl::StatusOr<std::vector<LocalizeQuery>> BuildQueries(const LocalizeArgs& a,
         enu_from_cam.translation +
         a.prior_offset * Eigen::Vector3d(std::cos(phi), std::sin(phi), 0);
     q.prior_sigma_m = a.prior_sigma;
-    if (a.attitude == "known") {
-      q.attitude_prior = enu_from_cam.rotation;
+    if (a.attitude == "known" || a.attitude == "exact") {
+      // "known": the truth with a seeded error of the stated sigmas, as a real gimbal reads;
+      // "exact": the truth itself.
+      q.attitude_prior = a.attitude == "exact"
+                             ? enu_from_cam.rotation
+                             : GimbalLikePrior(enu_from_cam.rotation, a.tilt_sigma, a.yaw_sigma, &rng);
       q.tilt_sigma_deg = a.tilt_sigma;
       q.yaw_sigma_deg = a.yaw_sigma;
     } else if (a.attitude != "none") {
-      return absl::InvalidArgumentError("--attitude must be known or none");
+      return absl::InvalidArgumentError("--attitude must be known, exact or none");
     }
     queries.push_back(q);
   }
@@ -242,6 +249,19 @@ absl::Status RunLocalizeCommand(const LocalizeArgs& a) {
   options.wrong_shift_max_m = a.wrong_shift[1];
   options.seed = a.seed;
   options.run_engine = !a.baseline_only;
+  {
+    ServerOptions server;
+    if (!a.config.empty()) GEOLOC_RETURN_IF_ERROR(LoadServerOptionsYaml(a.config, &server));
+    for (const std::string& kv : a.set) {
+      const size_t eq = kv.find('=');
+      if (eq == std::string::npos || eq == 0) {
+        return absl::InvalidArgumentError(absl::StrCat("--set needs KEY=VALUE, got '", kv, "'"));
+      }
+      GEOLOC_RETURN_IF_ERROR(SetServerOption(kv.substr(0, eq), kv.substr(eq + 1), &server));
+    }
+    GEOLOC_RETURN_IF_ERROR(server.ortho.Validate());
+    options.engine = server.ortho;
+  }
   options.run_baseline = !a.engine_only;
   GEOLOC_ASSIGN_OR_RETURN(const auto outcomes, RunLocalize(a.map, queries, options));
   for (const TrialOutcome& o : outcomes) {
@@ -302,7 +322,8 @@ int PhotosMain(int argc, char** argv) {
   l->add_option("--prior-sigma-m", loc.prior_sigma, "1-sigma of the horizontal prior (10)");
   l->add_option("--prior-offset-m", loc.prior_offset,
                 "prior displaced from the truth by this distance, seeded direction (0)");
-  l->add_option("--attitude", loc.attitude, "attitude prior for the engine: known (default) or none");
+  l->add_option("--attitude", loc.attitude, "attitude prior for the engine: known (truth + seeded error of the sigmas, default), "
+                "exact (the truth) or none");
   l->add_option("--tilt-sigma-deg", loc.tilt_sigma, "attitude prior tilt 1-sigma (2)");
   l->add_option("--yaw-sigma-deg", loc.yaw_sigma, "attitude prior yaw 1-sigma (10)");
   l->add_option("--wrong-place", loc.wrong_place, "wrong-place trials per photo (0)");
@@ -310,6 +331,10 @@ int PhotosMain(int argc, char** argv) {
       ->delimiter(',')
       ->expected(2);
   l->add_option("--seed", loc.seed, "RNG seed (1)");
+  l->add_option("--config", loc.config,
+                "server YAML (geoloc-server --dump-config): the engine runs with its ortho.* section");
+  l->add_option("--set", loc.set,
+                "KEY=VALUE server option on top of --config, repeatable (ortho.min_inliers=10)");
   l->add_flag("--engine-only", loc.engine_only, "skip the baseline");
   l->add_flag("--baseline-only", loc.baseline_only, "skip the engine");
 

@@ -126,11 +126,27 @@ std::optional<KeyframeView> MakeRectifiedView(const cv::Mat& gray, const CameraM
     min_a = std::min(min_a, d.dot(axis_u)), max_a = std::max(max_a, d.dot(axis_u));
     min_b = std::min(min_b, d.dot(axis_v)), max_b = std::max(max_b, d.dot(axis_v));
   }
-  const int width = static_cast<int>(std::ceil((max_a - min_a) / gsd_m));
-  const int height = static_cast<int>(std::ceil((max_b - min_b) / gsd_m));
-  if (width < 16 || height < 16 || width > max_side_px || height > max_side_px) {
-    return std::nullopt;
+  // An oblique view's far field stretches over more ground than max_side_px pixels hold (and
+  // holds little detail there): the view is clipped to max_side_px around the ground point of
+  // the image centre, so the near, detailed part is kept.
+  {
+    const cv::Point2d centre_px = camera.Undistort({0.5 * w, 0.5 * h});
+    const cv::Vec3d r = k_inv * cv::Vec3d(centre_px.x, centre_px.y, 1);
+    const Eigen::Vector3d ray = rotation * Eigen::Vector3d(r[0], r[1], r[2]);
+    const Eigen::Vector2d d = (c + (ground_up_m - c.z()) / ray.z() * ray - c).head<2>();
+    const double span = max_side_px * gsd_m;
+    auto clip = [span](double centre, double* lo, double* hi) {
+      if (*hi - *lo <= span) return;
+      const double start = std::clamp(centre - 0.5 * span, *lo, *hi - span);
+      *lo = start;
+      *hi = start + span;
+    };
+    clip(d.dot(axis_u), &min_a, &max_a);
+    clip(d.dot(axis_v), &min_b, &max_b);
   }
+  const int width = std::min(max_side_px, static_cast<int>(std::ceil((max_a - min_a) / gsd_m)));
+  const int height = std::min(max_side_px, static_cast<int>(std::ceil((max_b - min_b) / gsd_m)));
+  if (width < 16 || height < 16) return std::nullopt;
   KeyframeView view;
   view.rectified = true;
   view.gsd_m = gsd_m;

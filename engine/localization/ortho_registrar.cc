@@ -329,7 +329,10 @@ absl::StatusOr<OrthoRegistration> OrthoRegistrar::Register(
       view = MakeRectifiedView(gray, camera, prior_pose, ground_up_prior,
                                std::max(matching_gsd, kf_gsd), options_.max_footprint_radius_m,
                                2048, masked, options_.vehicle_margin_px, options_.rectify_north_up);
-      if (!view) continue;  // e.g. the horizon is in view: the scaled view follows
+      if (!view) {  // e.g. the horizon is in view: the scaled view follows
+        out.attempts.push_back("rectified view: the prior's footprint does not fit (horizon?)");
+        continue;
+      }
     } else {
       const double min_scale = std::min(1.0, 240.0 / std::max(camera.width, camera.height));
       view = MakeScaledView(gray, std::clamp(kf_gsd / matching_gsd, min_scale, 1.0), masked,
@@ -340,6 +343,9 @@ absl::StatusOr<OrthoRegistration> OrthoRegistrar::Register(
     times.features_ms += MsSince(t);
     const char* kind = hypothesis.rectify ? "rectified" : "scaled";
     auto fail = [&](OrthoStatus status, int score, std::string reason) {
+      out.attempts.push_back(absl::StrFormat("%s view at %.3f m/px%s: %s", kind, matching_gsd,
+                                             hypothesis.upsampled ? " (ortho upsampled)" : "",
+                                             reason));
       if (score > best.score) {
         best = {status,
                 absl::StrFormat("%s (%s view at %.3f m/px, AGL %.0f m)", reason, kind,

@@ -48,7 +48,7 @@ struct OrthoRegistrarOptions {
   double min_search_radius_m = 10;
   double max_search_radius_m = 100;
   double default_footprint_radius_m = 60;
-  double max_footprint_radius_m = 300;
+  double max_footprint_radius_m = 5000;  // aerial frames from 5 km see 4 km
 
   // Resolution matching: the keyframe is resampled to matching_gsd_ratio * ortho GSD (never
   // enlarged). Without altitude, each AGL hypothesis of scale_search_agl_m is tried in turn.

@@ -62,6 +62,9 @@ struct OrthoRegistration {
   bool success = false;
   OrthoStatus status = OrthoStatus::kNoCoverage;
   std::string reason;    // human-readable, also on success (summary)
+  // Every hypothesis tried before the answer (view kind, working resolution, why it failed),
+  // in order: what a user reads to see why a frame was refused.
+  std::vector<std::string> attempts;
   Rigid3d enu_from_cam;  // camera pose in the map's ENU frame
   // Covariance of [east, north, up, rot_east, rot_north, rot_up] (metres, radians; rotation
   // as a small left perturbation of enu_from_cam in ENU): the full 6-DoF inverse of the PnP

@@ -106,6 +106,7 @@ class RealDataEval : public ::testing::Test {
     }
     db.reset();
     std::vector<LocalizeQuery> queries;
+    std::mt19937 rng(17);  // the attitude prior's error, as `geoloc-photos localize` draws it
     for (const std::string& name : pair.queries) {
       const PosedFrame& pose = pose_of(name);
       LocalizeQuery q;
@@ -117,7 +118,7 @@ class RealDataEval : public ::testing::Test {
       q.truth_position_enu = truth.translation;
       q.truth_enu_from_cam = truth.rotation;
       q.prior_position_enu = truth.translation;
-      q.attitude_prior = truth.rotation;
+      q.attitude_prior = GimbalLikePrior(truth.rotation, q.tilt_sigma_deg, q.yaw_sigma_deg, &rng);
       queries.push_back(q);
     }
     LocalizeOptions options;
@@ -133,8 +134,11 @@ class RealDataEval : public ::testing::Test {
       EXPECT_FALSE(o.engine.status.empty());
       EXPECT_FALSE(o.engine.reason.empty()) << "every engine answer carries its reason";
       if (o.trial == 0 && o.engine.registered) {
-        // Whatever the engine does, an answer it gives must be near the truth.
-        EXPECT_LT(o.engine.camera_h_error_m, pair.odm ? 3.0 : 15.0) << o.name;
+        // Whatever the engine does, an answer it gives must be near the truth. ODM: measured
+        // 0.27-0.31 m. NGI: from 5.2 km a 0.5 deg tilt error moves the camera 45 m with the
+        // footprint still right, and a 2 deg gimbal prior over a flat 4 km scene ties the tilt
+        // loosely: measured 7-23 m, bound 1 % of the altitude.
+        EXPECT_LT(o.engine.camera_h_error_m, pair.odm ? 1.0 : 52.0) << o.name;
       }
     }
     auto text = WriteLocalizeResults((out_ / pair.name).string(), map, *outcomes, options);
@@ -149,21 +153,30 @@ TEST_F(RealDataEval, NgiSameStripAndCrossStrip) {
   const nlohmann::json same = Run({"ngi_same", {"3324c_2015_1004_05_0184_RGB"},
                                    {"3324c_2015_1004_05_0182_RGB"}});
   ASSERT_FALSE(same.is_null());
-  // Measured: baseline registered 0182 at 10.3 m image-centre error (2 px of the 5 m ortho).
+  // Measured: baseline registered 0182 at 10.3 m image-centre error (2 px of the 5 m ortho),
+  // the engine at 0.6 m.
   EXPECT_EQ(same["baseline"]["registered"], 1);
   EXPECT_LT(same["baseline"]["median_centre_error_m"].get<double>(), 15.4);
-  EXPECT_LE(same["engine"]["false_acceptances"].get<int>(), 1);
+  EXPECT_EQ(same["engine"]["registered"], 1);
+  EXPECT_LT(same["engine"]["median_centre_error_m"].get<double>(),
+            same["baseline"]["median_centre_error_m"].get<double>());
+  EXPECT_EQ(same["engine"]["false_acceptances"].get<int>(), 0);
 
   const nlohmann::json cross =
       Run({"ngi_cross", {"3324c_2015_1004_05_0182_RGB", "3324c_2015_1004_05_0184_RGB"},
            {"3324c_2015_1004_06_0251_RGB", "3324c_2015_1004_06_0253_RGB"}});
   ASSERT_FALSE(cross.is_null());
-  // Measured: baseline 2/2, 16.2 m and 8.5 m; the engine falsely accepted 1 of 10 wrong places.
+  // Measured: baseline 2/2, 16.2 m and 8.5 m; the engine 2/2, median 2.3 m. The 1.5-3 km
+  // wrong-place shifts still overlap these 4 km footprints: the engine relocalizes from them.
   EXPECT_EQ(cross["baseline"]["registered"], 2);
   for (const auto& [name, p] : cross["baseline"]["per_photo"].items()) {
     EXPECT_LT(p["centre_error_m"].get<double>(), 24.3) << name;
   }
-  EXPECT_LE(cross["engine"]["false_acceptances"].get<int>(), 2);
+  EXPECT_EQ(cross["engine"]["registered"], 2);
+  for (const auto& [name, p] : cross["engine"]["per_photo"].items()) {
+    EXPECT_LT(p["centre_error_m"].get<double>(), 10.0) << name;
+  }
+  EXPECT_EQ(cross["engine"]["false_acceptances"].get<int>(), 0);
 }
 
 TEST_F(RealDataEval, OdmObliqueOnDsm) {
@@ -177,7 +190,10 @@ TEST_F(RealDataEval, OdmObliqueOnDsm) {
   for (const auto& [name, p] : odm["baseline"]["per_photo"].items()) {
     EXPECT_LT(p["centre_error_m"].get<double>(), 6.9) << name;
   }
-  EXPECT_LE(odm["engine"]["false_acceptances"].get<int>(), 1);
+  // The engine (lens model, pose on the DSM): 2/2 within 2 m, camera 0.27-0.31 m measured.
+  EXPECT_EQ(odm["engine"]["registered"], 2);
+  EXPECT_EQ(odm["engine"]["within_2m"], 2);
+  EXPECT_EQ(odm["engine"]["false_acceptances"].get<int>(), 0);
 }
 
 }  // namespace
