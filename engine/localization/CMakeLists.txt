@@ -42,3 +42,7 @@ if(GEOLOC_BUILD_TESTS)
   # 1,300 registrations: several minutes on one free core, more on a loaded machine.
   set_tests_properties(localization/ortho_acceptance PROPERTIES TIMEOUT 900)
 endif()
+
+# Engines of their own folders.
+add_subdirectory(markers)
+add_subdirectory(landmarks)

@@ -1,0 +1,1 @@
+# Landmark engine (seed 003, issue 12).

@@ -1,0 +1,1 @@
+# Marker engine (seed 002, issue 13).
