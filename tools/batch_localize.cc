@@ -153,6 +153,7 @@ absl::StatusOr<std::vector<TrialOutcome>> RunLocalize(const std::string& map_pat
           o.engine.status = OrthoStatusName(r->status);
           o.engine.reason = r->reason;
           o.engine.attempts = r->attempts;
+          o.engine.timings = r->timings;
           o.engine.inliers = r->inliers;
           o.engine.registered = r->success;
           if (r->success) {
@@ -312,6 +313,12 @@ absl::StatusOr<std::string> WriteLocalizeResults(const std::string& out_dir,
                            {"camera_3d_error_m", Num(m.camera_3d_error_m)},
                            {"sigma_h_m", Num(m.sigma_h_m)}, {"nees_3d", Num(m.nees_3d)},
                            {"ms", m.ms}, {"attempts", m.attempts}};
+      if (method == "engine") {
+        const OrthoTimings& t = m.timings;
+        per_photo[o.name]["stage_ms"] = {{"map", t.map_ms},         {"features", t.features_ms},
+                                         {"matching", t.matching_ms}, {"model", t.model_ms},
+                                         {"verify", t.verify_ms},   {"pose", t.pose_ms}};
+      }
       if (!m.registered) continue;
       ++registered;
       // "Placed within": the camera position for the engine, the image-centre ground point for

@@ -56,6 +56,7 @@ struct MethodOutcome {
   bool ran = false, registered = false;
   std::string status, reason;
   std::vector<std::string> attempts;  // engine: every hypothesis tried and why it failed
+  OrthoTimings timings;               // engine: per stage
   int inliers = 0;
   double centre_error_m = NAN;       // horizontal, image-centre ground point
   double camera_h_error_m = NAN;     // engine only

@@ -3,6 +3,7 @@
 // pass over at most |query| train rows instead of a second full match.
 #include "common/image/feature_matcher.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <mutex>
@@ -29,14 +30,7 @@ float RowDistance(const cv::Mat& a, int i, const cv::Mat& b, int j) {
   if (a.type() == CV_8U) {
     return static_cast<float>(cv::hal::normHamming(a.ptr<uchar>(i), b.ptr<uchar>(j), a.cols));
   }
-  const float* x = a.ptr<float>(i);
-  const float* y = b.ptr<float>(j);
-  float sum = 0;
-  for (int k = 0; k < a.cols; ++k) {
-    const float d = x[k] - y[k];
-    sum += d * d;
-  }
-  return std::sqrt(sum);
+  return std::sqrt(cv::hal::normL2Sqr_(a.ptr<float>(i), b.ptr<float>(j), a.cols));  // SIMD
 }
 
 // Points bucketed into square cells of `cell` for radius queries.
@@ -90,6 +84,25 @@ absl::StatusOr<std::vector<cv::DMatch>> MatchDescriptorsGuided(
   if (query.type() != train.type() || query.cols != train.cols ||
       (query.type() != CV_32F && query.type() != CV_8U)) {
     return absl::InvalidArgumentError("guided matching: descriptor sets differ");
+  }
+  // A radius covering most of the train points' extent guides nothing: match globally (FLANN),
+  // then keep the matches within the radius (the same answer up to the candidates' ratio).
+  {
+    float x0 = train_xy[0].x, x1 = x0, y0 = train_xy[0].y, y1 = y0;
+    for (const cv::Point2f& p : train_xy) {
+      x0 = std::min(x0, p.x), x1 = std::max(x1, p.x), y0 = std::min(y0, p.y), y1 = std::max(y1, p.y);
+    }
+    if (M_PI * radius * radius >= 0.5 * std::max(1e-6, double(x1 - x0) * (y1 - y0)) &&
+        train.rows >= options.flann_min_train) {
+      absl::StatusOr<std::vector<cv::DMatch>> global = MatchDescriptors(query, train, options);
+      if (!global.ok()) return global.status();
+      const double r2 = radius * radius;
+      for (const cv::DMatch& m : *global) {
+        const cv::Point2f d = train_xy[m.trainIdx] - query_xy[m.queryIdx];
+        if (d.dot(d) <= r2) result.push_back(m);
+      }
+      return result;
+    }
   }
   const Buckets train_buckets(train_xy, radius);
   const Buckets query_buckets(query_xy, radius);

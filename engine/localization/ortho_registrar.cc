@@ -393,8 +393,11 @@ absl::StatusOr<OrthoRegistration> OrthoRegistrar::Register(
       if (radius > options_.recentre_radius_m) {
         // A coarse prior (faulty GNSS): the rectified view is right but shifted. Vote for the
         // shift, recentre the predictions and match within what the attitude alone allows.
+        // Cells of 2 m, or two view pixels when coarser (a 2.6 km radius over 6 m pixels
+        // would otherwise fill a 2,600-cell-wide histogram).
+        const double cell = std::max(2.0, 2 * view->gsd_m);
         absl::StatusOr<TranslationVote> vote = VoteTranslation(
-            query, query_xy, reference.descriptors, reference_xy, radius, 4, 2.0, matching);
+            query, query_xy, reference.descriptors, reference_xy, radius, 4, cell, matching);
         if (!vote.ok()) return vote.status();
         if (vote->votes >= min_inliers && vote->votes >= 1.5 * vote->runner_up_votes) {
           for (cv::Point2f& q : query_xy) q += vote->offset;
