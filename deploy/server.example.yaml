@@ -188,8 +188,10 @@ ortho:
   min_view_px: 480
   # Working resolution: largest ortho upsampling
   max_ortho_upsample: 4
-  # Features of an upsampled ortho crop
-  upsampled_max_features: 4000
+  # Features per 1024^2 px of upsampled ortho
+  upsampled_max_features: 16000
+  # Upsampled-ortho feature cells cached; 0 = none
+  rendered_cache_cells: 96
   # Heading sigma above which the prior's yaw is not trusted for guided matching
   max_guided_yaw_sigma_deg: 10
   # Match guided by the prior

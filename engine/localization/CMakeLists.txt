@@ -7,6 +7,7 @@ geoloc_add_library(NAME localization
     ground_pose.cc
     registration_checks.cc
     ortho_tile_cache.cc
+    rendered_reference_cache.cc
     ortho_model.cc
     keyframe_view.cc
     ortho_registrar.cc
@@ -46,3 +47,5 @@ endif()
 # Engines of their own folders.
 add_subdirectory(markers)
 add_subdirectory(landmarks)
+geoloc_add_test(NAME localization/rendered_reference_cache SRCS rendered_reference_cache_test.cc
+  LINK_LIBS geoloc::localization geoloc::testing geoloc::db)

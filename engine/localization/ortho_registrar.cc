@@ -53,6 +53,16 @@ OrthoRegistrar::OrthoRegistrar(ReferenceStore* store, const LocalFrame& frame,
         c.root_sift = options.root_sift;
         c.capacity_tiles = options.cache_tiles;
         return c;
+      }()),
+      rendered_(&cache_, [&] {
+        RenderedReferenceCacheOptions r;
+        r.features = options.features;
+        r.features.affine_tilts = 0;
+        r.root_sift = options.root_sift;
+        r.features.max_features = std::max(
+            1, static_cast<int>(options.upsampled_max_features * std::pow(r.cell_px / 1024.0, 2)));
+        r.capacity_cells = options.rendered_cache_cells;
+        return r;
       }()) {}
 
 absl::StatusOr<std::shared_ptr<const Terrain>> OrthoRegistrar::TerrainAround(
@@ -285,25 +295,15 @@ absl::StatusOr<OrthoRegistration> OrthoRegistrar::Register(
                                      region.max_north_m - region.min_north_m);
       const double map_gsd =
           std::max(fine_gsd / options_.matching_gsd_ratio, side_m / kMaxRenderPx);
-      EnuGrid render;
-      render.min_east_m = region.min_east_m;
-      render.max_north_m = region.max_north_m;
-      render.gsd_m = map_gsd;
-      render.width =
-          std::max(1, static_cast<int>(std::ceil((region.max_east_m - region.min_east_m) / map_gsd)));
-      render.height = std::max(
-          1, static_cast<int>(std::ceil((region.max_north_m - region.min_north_m) / map_gsd)));
-      FeatureOptions map_features = options_.features;
-      map_features.max_features = options_.upsampled_max_features;
-      map_features.affine_tilts = 0;
-      if (map_gsd > ortho_gsd / 1.25) {
+      // Cells of the rendered ortho at a quantised GSD, shared with the keyframes before.
+      const double level_gsd = RenderedReferenceCache::LevelGsd(map_gsd);
+      if (level_gsd > ortho_gsd / 1.25) {
         // Not meaningfully finer than the stored features: the native attempt stands alone.
         upsampled = MapSide();
       } else {
-        absl::StatusOr<ReferenceSet> rendered =
-            RenderedReference(*tiles, render, map_features, options_.root_sift);
+        absl::StatusOr<ReferenceSet> rendered = rendered_.Gather(region, level_gsd);
         if (!rendered.ok()) return rendered.status();
-        upsampled = make_side(std::move(*rendered), map_gsd);
+        upsampled = make_side(std::move(*rendered), level_gsd);
       }
       times.map_ms += MsSince(t);
     }

@@ -16,6 +16,7 @@
 #include "common/geo/geodetic.h"
 #include "engine/localization/ortho_registrar_options.h"
 #include "engine/localization/ortho_tile_cache.h"
+#include "engine/localization/rendered_reference_cache.h"
 #include "engine/localization/ortho_types.h"
 #include "engine/localization/terrain.h"
 #include "common/map/reference_store.h"
@@ -49,6 +50,7 @@ class OrthoRegistrar {
 
   const OrthoRegistrarOptions& options() const { return options_; }
   const OrthoTileCache& cache() const { return cache_; }
+  const RenderedReferenceCache& rendered_cache() const { return rendered_; }
 
  private:
   OrthoRegistrar(ReferenceStore* store, const LocalFrame& frame, const OrthoRegistrarOptions& options);
@@ -57,6 +59,7 @@ class OrthoRegistrar {
   LocalFrame frame_;
   OrthoRegistrarOptions options_;
   OrthoTileCache cache_;
+  RenderedReferenceCache rendered_;  // upsampled-ortho features by cell (after cache_)
 };
 
 }  // namespace geoloc

@@ -56,6 +56,7 @@ absl::Status OrthoRegistrarOptions::Validate() const {
   if (min_inliers_guided < 6) {
     return absl::InvalidArgumentError("min_inliers_guided must be >= 6 (PnP)");
   }
+  if (rendered_cache_cells < 0) return absl::InvalidArgumentError("rendered_cache_cells < 0");
   if (min_inliers < 6) return absl::InvalidArgumentError("min_inliers must be >= 6 (PnP)");
   if (!(max_log_nfa <= 0) || !std::isfinite(max_log_nfa)) {
     return absl::InvalidArgumentError(

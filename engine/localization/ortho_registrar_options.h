@@ -65,7 +65,10 @@ struct OrthoRegistrarOptions {
   // differ by more than max_ortho_upsample, the ortho's native resolution is tried as well.
   double min_view_px = 480;
   double max_ortho_upsample = 4;
-  int upsampled_max_features = 4000;
+  int upsampled_max_features = 16000;  // per 1024 x 1024 rendered pixels
+  // The upsampled ortho is rendered and its features extracted in 512 px cells, cached (LRU)
+  // so consecutive keyframes over the same ground reuse them; 0 = render every time.
+  int rendered_cache_cells = 96;
   // Heading sigma above which the prior's yaw is not trusted for guided matching (the
   // rectified view is then matched over the whole search region and the yaw verified by the
   // data; consumer gimbal yaw can be 180 degrees off).

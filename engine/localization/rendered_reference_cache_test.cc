@@ -1,0 +1,95 @@
+// RenderedReferenceCache: cells are reused, gathered features lie in the region and equal the
+// cells' own renders, and levels quantise the GSD within 9 %.
+#include "engine/localization/rendered_reference_cache.h"
+
+#include <cmath>
+
+#include "db/sqlite_database.h"
+#include "gtest/gtest.h"
+#include "tests/testing/synthetic_ortho_scene.h"
+
+namespace geoloc {
+namespace {
+
+class RenderedReferenceCacheTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    db_ = std::move(*SqliteDatabase::Open(":memory:", {}));
+    ASSERT_TRUE(scene_.Import(db_.get()).ok());
+    tiles_ = std::make_unique<OrthoTileCache>(db_.get(), scene_.frame(), OrthoTileCacheOptions{});
+    options_.features.max_features = 800;
+  }
+  testing::SyntheticOrthoScene scene_{768, 0.2, 7};  // 153.6 m square at 0.2 m
+  std::unique_ptr<SqliteDatabase> db_;
+  std::unique_ptr<OrthoTileCache> tiles_;
+  RenderedReferenceCacheOptions options_;
+};
+
+TEST_F(RenderedReferenceCacheTest, LevelsQuantiseWithinNinePercent) {
+  for (double g = 0.01; g < 10; g *= 1.07) {
+    const double level = RenderedReferenceCache::LevelGsd(g);
+    EXPECT_LE(std::abs(std::log2(level / g)), 0.125 + 1e-9) << g;
+    EXPECT_DOUBLE_EQ(RenderedReferenceCache::LevelGsd(level), level);
+  }
+}
+
+TEST_F(RenderedReferenceCacheTest, ReusesCellsAndKeepsTheRegion) {
+  RenderedReferenceCache cache(tiles_.get(), options_);
+  const double gsd = RenderedReferenceCache::LevelGsd(0.07);  // about 3x finer than the ortho
+  const EnuBox region{-30, -25, 35, 20};
+  auto first = cache.Gather(region, gsd);
+  ASSERT_TRUE(first.ok()) << first.status();
+  const uint64_t renders = cache.renders();
+  EXPECT_GE(renders, 1u);
+  EXPECT_GT(first->enu.size(), 200u);
+  ASSERT_EQ(first->descriptors.rows, static_cast<int>(first->enu.size()));
+  for (const Eigen::Vector2d& e : first->enu) {
+    EXPECT_TRUE(e.x() >= region.min_east_m && e.x() <= region.max_east_m &&
+                e.y() >= region.min_north_m && e.y() <= region.max_north_m);
+  }
+  // Same region again: no new render, identical features.
+  auto second = cache.Gather(region, gsd);
+  ASSERT_TRUE(second.ok());
+  EXPECT_EQ(cache.renders(), renders);
+  EXPECT_GE(cache.hits(), renders);
+  ASSERT_EQ(second->enu.size(), first->enu.size());
+  EXPECT_EQ(cv::norm(first->descriptors, second->descriptors, cv::NORM_INF), 0);
+  // A region shifted by a few metres renders at most the cells it newly touches.
+  auto shifted = cache.Gather({-26, -25, 39, 20}, gsd);
+  ASSERT_TRUE(shifted.ok());
+  EXPECT_LE(cache.renders(), renders + 2);
+}
+
+TEST_F(RenderedReferenceCacheTest, WithoutCachingEveryCallRendersTheSameFeatures) {
+  options_.capacity_cells = 0;
+  RenderedReferenceCache uncached(tiles_.get(), options_);
+  RenderedReferenceCacheOptions cached_options = options_;
+  cached_options.capacity_cells = 16;
+  RenderedReferenceCache cached(tiles_.get(), cached_options);
+  const double gsd = RenderedReferenceCache::LevelGsd(0.1);
+  const EnuBox region{-10, -10, 10, 10};
+  auto a = uncached.Gather(region, gsd);
+  auto b = uncached.Gather(region, gsd);
+  auto c = cached.Gather(region, gsd);
+  ASSERT_TRUE(a.ok() && b.ok() && c.ok());
+  EXPECT_EQ(uncached.renders(), 2 * cached.renders());
+  ASSERT_EQ(a->enu.size(), c->enu.size());
+  ASSERT_EQ(b->enu.size(), c->enu.size());
+  for (size_t i = 0; i < a->enu.size(); ++i) EXPECT_EQ(a->enu[i], c->enu[i]);
+}
+
+TEST_F(RenderedReferenceCacheTest, RefusesEmptyRegionsAndBadOptions) {
+  RenderedReferenceCache cache(tiles_.get(), options_);
+  EXPECT_FALSE(cache.Gather({5, 5, 5, 9}, 0.1).ok());
+  EXPECT_FALSE(cache.Gather({0, 0, 5, 5}, 0).ok());
+  options_.cell_px = 8;
+  RenderedReferenceCache bad(tiles_.get(), options_);
+  EXPECT_EQ(bad.Gather({0, 0, 5, 5}, 0.1).status().code(), absl::StatusCode::kInvalidArgument);
+  // Off the map: no tiles, no features, no error.
+  auto off = cache.Gather({5000, 5000, 5050, 5050}, 0.1);
+  ASSERT_TRUE(off.ok());
+  EXPECT_TRUE(off->enu.empty());
+}
+
+}  // namespace
+}  // namespace geoloc
