@@ -63,9 +63,11 @@ geoloc_add_library(NAME db
 # Importers of reference rasters (GDAL), used by geoloc-map import-*.
 geoloc_add_library(NAME importers
   SRCS importers/gdal_raster.cc importers/ortho_importer.cc importers/xyz_importer.cc
+    importers/landmark_importer.cc
   PUBLIC_LINK_LIBS geoloc::db geoloc::geo geoloc::image opencv_core absl::status
     absl::statusor
-  PRIVATE_LINK_LIBS GDAL::GDAL opencv_imgproc opencv_imgcodecs absl::strings absl::str_format)
+  PRIVATE_LINK_LIBS GDAL::GDAL geoloc::util opencv_imgproc opencv_imgcodecs absl::strings
+    absl::str_format nlohmann_json::nlohmann_json)
 
 geoloc_add_library(NAME map_cli
   SRCS map_cli.cc map_cli_import.cc
@@ -84,6 +86,8 @@ geoloc_add_test(NAME db/sqlite_results_log SRCS sqlite_results_log_test.cc LINK_
 geoloc_add_test(NAME db/ortho_importer SRCS importers/ortho_importer_test.cc
   LINK_LIBS geoloc::importers geoloc::testing GDAL::GDAL opencv_imgproc opencv_imgcodecs
   LABELS slow realdata)
+geoloc_add_test(NAME db/landmark_importer SRCS importers/landmark_importer_test.cc
+  LINK_LIBS geoloc::importers geoloc::db geoloc::testing GDAL::GDAL opencv_imgcodecs)
 geoloc_add_test(NAME db/map_cli SRCS map_cli_test.cc
   LINK_LIBS geoloc::map_cli nlohmann_json::nlohmann_json LABELS process)
 geoloc_add_test(NAME db/map_cli_import SRCS map_cli_import_test.cc

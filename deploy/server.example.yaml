@@ -240,3 +240,24 @@ ortho:
   ortho_gsd_sigma_fraction: 0.5
   # Seed of every random choice of the registrar
   rng_seed: 0
+
+landmark:
+  # Landmark recognition (seed 003) where the map holds landmarks
+  enabled: true
+  # Templates verified per keyframe
+  max_candidates: 100
+  # Candidate search radius, prior sigmas
+  search_sigma_factor: 3
+  # Candidate search radius beyond the prior's
+  footprint_radius_m: 300
+  # Without a position prior: every template
+  global_search: true
+  recognizer:
+    # Least inliers of a recognition
+    min_inliers: 10
+    # Accept when log10 NFA is below this
+    max_log_nfa: -2
+    # Edge-correlation guard (seed 003)
+    edge_threshold: 0.2
+    # Inlier threshold, keyframe pixels
+    ransac_threshold_px: 3

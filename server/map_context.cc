@@ -5,6 +5,7 @@
 #include <limits>
 
 #include "common/util/status_macros.h"
+#include "engine/localization/landmarks/landmark_engine.h"
 #include "engine/localization/ortho_engine.h"
 
 namespace geoloc {
@@ -21,6 +22,12 @@ absl::StatusOr<std::unique_ptr<MapContext>> LoadMapContext(Database* db) {
 absl::Status EnableOrthoEngine(MapContext* map, const OrthoRegistrarOptions& options) {
   GEOLOC_ASSIGN_OR_RETURN(map->ortho, OrthoRegistrar::Create(map->db, map->frame, options));
   map->engines.push_back(std::make_unique<OrthoEngine>(map->ortho.get(), map->db));
+  return absl::OkStatus();
+}
+
+absl::Status EnableLandmarkEngine(MapContext* map, const LandmarkEngineOptions& options) {
+  GEOLOC_RETURN_IF_ERROR(options.Validate());
+  map->engines.push_back(std::make_unique<LandmarkEngine>(map->db, options));
   return absl::OkStatus();
 }
 

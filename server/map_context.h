@@ -8,6 +8,7 @@
 #include "absl/status/statusor.h"
 #include "common/geo/geodetic.h"
 #include "engine/core/engine.h"
+#include "engine/localization/landmarks/landmark_engine.h"
 #include "engine/localization/ortho_registrar.h"
 #include "db/database.h"
 #include "geoloc/v1/localization.pb.h"
@@ -31,6 +32,10 @@ absl::StatusOr<std::unique_ptr<MapContext>> LoadMapContext(Database* db);
 // Creates the ortho registrar over the map's store and appends its engine to `map->engines`.
 // INVALID_ARGUMENT when the options do not validate.
 absl::Status EnableOrthoEngine(MapContext* map, const OrthoRegistrarOptions& options);
+
+// Appends the landmark engine (seed 003) over the map's store; it runs only where the map holds
+// landmarks (HasDataNear). INVALID_ARGUMENT when the options do not validate.
+absl::Status EnableLandmarkEngine(MapContext* map, const LandmarkEngineOptions& options);
 
 // Fresh MapInfo: metadata, counts per kind and coverage boxes (queried from the store).
 absl::StatusOr<v1::MapInfo> BuildMapInfo(const MapContext& map);

@@ -22,6 +22,9 @@ absl::Status GeolocServer::Start() {
   GEOLOC_ASSIGN_OR_RETURN(db_, OpenDatabase(options_.map_path, DatabaseOptions{}));
   GEOLOC_ASSIGN_OR_RETURN(map_, LoadMapContext(db_.get()));
   if (options_.enable_ortho) GEOLOC_RETURN_IF_ERROR(EnableOrthoEngine(map_.get(), options_.ortho));
+  if (options_.enable_landmark) {
+    GEOLOC_RETURN_IF_ERROR(EnableLandmarkEngine(map_.get(), options_.landmark));
+  }
   pool_ = std::make_unique<ThreadPool>(options_.worker_threads, options_.max_queued_tasks);
   localization_ = std::make_unique<LocalizationService>(map_.get(), pool_.get(), options_);
   map_service_ = std::make_unique<MapServiceImpl>(map_.get(), pool_.get());

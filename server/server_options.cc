@@ -391,6 +391,19 @@ std::vector<ServerOption> BuildOptionList() {
                 "Ortho georeference accuracy added to the covariance, metres");
   GEOLOC_OPTION(r, ortho.ortho_gsd_sigma_fraction, "Fraction of the ortho GSD added likewise");
   GEOLOC_OPTION(r, ortho.rng_seed, "Seed of every random choice of the registrar");
+
+  r.Group("Landmark recognition (engine/localization/landmarks/landmark_engine.h)");
+  r.Add("landmark.enabled", [](ServerOptions& o) -> auto& { return o.enable_landmark; },
+        "Landmark recognition (seed 003) where the map holds landmarks",
+        "--landmark-enabled,!--no-landmark");
+  GEOLOC_OPTION(r, landmark.max_candidates, "Templates verified per keyframe");
+  GEOLOC_OPTION(r, landmark.search_sigma_factor, "Candidate search radius, prior sigmas");
+  GEOLOC_OPTION(r, landmark.footprint_radius_m, "Candidate search radius beyond the prior's");
+  GEOLOC_OPTION(r, landmark.global_search, "Without a position prior: every template");
+  GEOLOC_OPTION(r, landmark.recognizer.min_inliers, "Least inliers of a recognition");
+  GEOLOC_OPTION(r, landmark.recognizer.max_log_nfa, "Accept when log10 NFA is below this");
+  GEOLOC_OPTION(r, landmark.recognizer.edge_threshold, "Edge-correlation guard (seed 003)");
+  GEOLOC_OPTION(r, landmark.recognizer.ransac_threshold_px, "Inlier threshold, keyframe pixels");
   return r.Take();
 }
 
@@ -473,6 +486,9 @@ absl::Status ServerOptions::Validate() const {
   }
   if (absl::Status s = ortho.Validate(); !s.ok()) {
     return absl::InvalidArgumentError(absl::StrCat("ortho: ", s.message()));
+  }
+  if (absl::Status s = landmark.Validate(); !s.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("landmark: ", s.message()));
   }
   if (absl::Status s = fusion.Validate(); !s.ok()) {
     return absl::InvalidArgumentError(absl::StrCat("fusion: ", s.message()));

@@ -15,6 +15,7 @@
 #include "absl/status/status.h"
 #include "common/util/logging.h"
 #include "engine/fusion/fusion_options.h"
+#include "engine/localization/landmarks/landmark_engine.h"
 #include "engine/localization/ortho_registrar_options.h"
 
 namespace geoloc {
@@ -35,6 +36,8 @@ struct ServerOptions {
   FusionOptions fusion;                    // per-session fusion; YAML fusion.*
   bool enable_ortho = true;                // orthophoto registration of JPEG keyframes
   OrthoRegistrarOptions ortho;             // its parameters (defaults as measured); ortho.*
+  bool enable_landmark = true;             // landmark recognition (runs where the map has some)
+  LandmarkEngineOptions landmark;          // landmark.*
 
   // OK when every value is in range; INVALID_ARGUMENT naming the first bad one.
   absl::Status Validate() const;

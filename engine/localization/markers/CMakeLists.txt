@@ -1,1 +1,41 @@
-# Marker engine (seed 002, issue 13).
+# Marker engine (seed 002, issue 13): ArUco detection + PnP with covariance, multiple line
+# convergence, plane alignment, local and global (ENU) marker frames.
+geoloc_add_library(NAME markers
+  SRCS
+    marker_detector.cc
+    line_convergence.cc
+    plane_alignment.cc
+    marker_frames.cc
+  PUBLIC_LINK_LIBS geoloc::geometry geoloc::image geoloc::map geoloc::geo Eigen3::Eigen
+    opencv_core opencv_aruco absl::status absl::statusor
+  PRIVATE_LINK_LIBS opencv_imgproc opencv_calib3d absl::strings)
+
+# Synthetic marker images (test support only: the tests, the evaluation, the benchmark).
+geoloc_add_library(NAME marker_scene
+  SRCS marker_scene_test_util.cc
+  PUBLIC_LINK_LIBS geoloc::geometry geoloc::image opencv_core opencv_aruco
+  PRIVATE_LINK_LIBS opencv_imgproc)
+
+geoloc_add_test(NAME markers/marker_detector SRCS marker_detector_test.cc
+  LINK_LIBS geoloc::markers geoloc::marker_scene)
+geoloc_add_test(NAME markers/line_convergence SRCS line_convergence_test.cc
+  LINK_LIBS geoloc::markers)
+geoloc_add_test(NAME markers/plane_alignment SRCS plane_alignment_test.cc
+  LINK_LIBS geoloc::markers)
+geoloc_add_test(NAME markers/marker_frames SRCS marker_frames_test.cc
+  LINK_LIBS geoloc::markers)
+# Detection + PnP on the OpenCV tutorial photos (../shared/data/aruco_opencv_tutorial);
+# Skipped when the set is absent.
+geoloc_add_test(NAME markers/marker_realdata SRCS marker_realdata_test.cc
+  LINK_LIBS geoloc::markers geoloc::testing opencv_imgcodecs nlohmann_json::nlohmann_json
+  LABELS realdata)
+# Seed 002's markers scenario: 80 repetitions x 2 camera attitudes, rendered and detected
+# (about 1.5-2 minutes on one core).
+geoloc_add_test(NAME markers/marker_seed_eval
+  SRCS marker_seed_eval_test.cc marker_seed_scenario_test_util.cc
+  LINK_LIBS geoloc::markers geoloc::marker_scene LABELS slow)
+
+if(GEOLOC_BUILD_BENCHMARKS)
+  geoloc_add_executable(NAME geoloc-marker-benchmark SRCS marker_benchmark.cc
+    LINK_LIBS geoloc::markers geoloc::marker_scene benchmark::benchmark)
+endif()

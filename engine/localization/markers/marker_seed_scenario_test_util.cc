@@ -1,0 +1,238 @@
+// Seed 002's markers experiment as a synthetic run (see marker_seed_scenario_test_util.h).
+#include "engine/localization/markers/marker_seed_scenario_test_util.h"
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+#include <vector>
+
+#include <Eigen/Geometry>
+#include <Eigen/SVD>
+
+#include "engine/localization/markers/line_convergence.h"
+#include "engine/localization/markers/marker_frames.h"
+#include "engine/localization/markers/marker_scene_test_util.h"
+#include "engine/localization/markers/plane_alignment.h"
+
+namespace geoloc::testing {
+namespace {
+
+constexpr double kDeg = M_PI / 180;
+constexpr int kOriginId = 0, kTargetId = 1;
+
+Eigen::Quaterniond SmallRotation(const Eigen::Vector3d& w) {
+  const double a = w.norm();
+  if (a < 1e-15) return Eigen::Quaterniond::Identity();
+  return Eigen::Quaterniond(Eigen::AngleAxisd(a, w / a));
+}
+
+// world_from_cam looking along horizontal `heading` (unit, world xy), pitched down.
+Eigen::Quaterniond CameraAttitude(const Eigen::Vector3d& heading, double pitch_down_rad) {
+  const Eigen::Vector3d forward =
+      (std::cos(pitch_down_rad) * heading - std::sin(pitch_down_rad) * Eigen::Vector3d::UnitZ());
+  const Eigen::Vector3d right = forward.cross(Eigen::Vector3d::UnitZ()).normalized();
+  const Eigen::Vector3d down = forward.cross(right);
+  Eigen::Matrix3d m;
+  m << right, down, forward;
+  return Eigen::Quaterniond(m);
+}
+
+// Chordal mean of rotations, then again without those > 10 degrees off (mirror PnP solutions).
+Eigen::Quaterniond RobustMeanRotation(const std::vector<Eigen::Quaterniond>& rotations) {
+  auto mean_of = [](const std::vector<Eigen::Quaterniond>& rs) {
+    Eigen::Matrix3d sum = Eigen::Matrix3d::Zero();
+    for (const auto& r : rs) sum += r.toRotationMatrix();
+    Eigen::JacobiSVD<Eigen::Matrix3d> svd(sum, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    Eigen::Matrix3d r = svd.matrixU() * svd.matrixV().transpose();
+    if (r.determinant() < 0) {
+      Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
+      d(2, 2) = -1;
+      r = svd.matrixU() * d * svd.matrixV().transpose();
+    }
+    return Eigen::Quaterniond(r);
+  };
+  Eigen::Quaterniond mean = mean_of(rotations);
+  for (int round = 0; round < 2; ++round) {
+    std::vector<Eigen::Quaterniond> kept;
+    for (const auto& r : rotations) {
+      if (r.angularDistance(mean) < 10 * kDeg) kept.push_back(r);
+    }
+    if (kept.empty()) break;
+    mean = mean_of(kept);
+  }
+  return mean;
+}
+
+}  // namespace
+
+Eigen::Vector3d SeedTargetTruth() { return Eigen::Vector3d(0.532, 15.70, 0); }
+
+MarkerDetectorOptions SeedDetectorOptions() {
+  MarkerDetectorOptions options;
+  options.dictionary = "DICT_4X4_50";
+  options.size_m_by_id = {{kOriginId, 0.20}, {kTargetId, 0.20}};
+  return options;
+}
+
+SeedRunResult RunSeedScenario(const SeedScenarioOptions& options, const MarkerDetector& detector) {
+  SeedRunResult result;
+  std::mt19937_64 rng(options.seed);
+  std::normal_distribution<double> gauss(0, 1);
+  std::uniform_real_distribution<double> uniform(0, 1);
+  const CameraModel camera = SyntheticCamera640(500);
+  const auto dictionary = MarkerDictionaryByName("DICT_4X4_50");
+  if (!dictionary.ok()) return {false, "dictionary"};
+
+  // Markers: origin = world frame; the target flat on the floor with some yaw.
+  std::vector<SyntheticMarker> markers(2);
+  markers[0].id = kOriginId;
+  markers[1].id = kTargetId;
+  markers[1].world_from_marker = Rigid3d(SmallRotation(Eigen::Vector3d(0, 0, 0.3)), SeedTargetTruth());
+
+  // True keyframes along the right angle: north along x = -offset from y = -3 to y = 18, then
+  // east to x = 6.
+  const double pitch = (options.look_at_floor ? options.floor_pitch_deg : options.horizon_pitch_deg) * kDeg;
+  const double x0 = -options.lateral_offset_m;
+  std::vector<Rigid3d> world_from_cam;
+  auto add_leg = [&](const Eigen::Vector2d& from, const Eigen::Vector2d& to) {
+    const Eigen::Vector2d d = to - from;
+    const int steps = static_cast<int>(d.norm() / options.step_m);
+    const Eigen::Vector3d heading(d.x() / d.norm(), d.y() / d.norm(), 0);
+    for (int i = 0; i < steps; ++i) {
+      const Eigen::Vector2d p = from + d * (static_cast<double>(i) / steps);
+      const Eigen::Vector3d jitter(gauss(rng), gauss(rng), gauss(rng));
+      const Eigen::Quaterniond attitude =
+          SmallRotation(jitter * options.attitude_jitter_deg * kDeg) * CameraAttitude(heading, pitch);
+      world_from_cam.emplace_back(attitude.normalized(),
+                                  Eigen::Vector3d(p.x(), p.y(), options.height_m + 0.03 * gauss(rng)));
+    }
+  };
+  add_leg({x0, -3.0}, {x0, 18.0});
+  add_leg({x0, 18.0}, {6.0, 18.0});
+
+  // VO: relative motions with random-walk errors, under an unknown similarity.
+  const Sim3d vo_from_world(0.2 + 0.8 * uniform(rng),
+                            SmallRotation(Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng))),
+                            Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng)));
+  std::vector<Rigid3d> drifted = {world_from_cam[0]};
+  double log_scale = 0;
+  for (size_t k = 1; k < world_from_cam.size(); ++k) {
+    const Rigid3d step = world_from_cam[k - 1].Inverse() * world_from_cam[k];
+    log_scale += options.vo_scale_walk * gauss(rng);
+    const double len = step.translation.norm();
+    Rigid3d noisy = step;
+    noisy.translation = std::exp(log_scale) * step.translation +
+                        options.vo_translation_noise * len * Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng));
+    noisy.rotation = (step.rotation * SmallRotation(options.vo_rotation_walk_deg * kDeg *
+                                                    Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng))))
+                         .normalized();
+    drifted.push_back(drifted.back() * noisy);
+  }
+  std::vector<Rigid3d> vo_from_cam;
+  for (const Rigid3d& d : drifted) vo_from_cam.push_back(vo_from_world.TransformPose(d));
+
+  // Render + detect where a marker is near and in front; rays in VO.
+  const cv::Mat background = MakeTexturedBackground({640, 480}, options.seed * 7 + 1);
+  std::vector<Ray> rays[2];
+  std::vector<std::pair<int, MarkerDetection>> detections[2];  // keyframe, detection
+  for (size_t k = 0; k < world_from_cam.size(); ++k) {
+    const Rigid3d cam_from_world = world_from_cam[k].Inverse();
+    bool near = false;
+    for (const SyntheticMarker& m : markers) {
+      const Eigen::Vector3d c = cam_from_world * m.world_from_marker.translation;
+      if (c.z() < 0.2 || c.norm() > options.max_range_m) continue;
+      const double u = camera.K(0, 0) * c.x() / c.z() + camera.K(0, 2);
+      const double v = camera.K(1, 1) * c.y() / c.z() + camera.K(1, 2);
+      near |= u > 0 && v > 0 && u < camera.width && v < camera.height;
+    }
+    if (!near) continue;
+    MarkerRenderOptions render;
+    render.seed = options.seed * 100003 + k;
+    const cv::Mat image = RenderMarkers(background, camera, cam_from_world, markers, *dictionary, render);
+    ++result.rendered_frames;
+    auto found = detector.Detect(image, camera);
+    if (!found.ok()) return {false, std::string(found.status().message())};
+    for (const MarkerDetection& d : *found) {
+      if ((d.marker_id != kOriginId && d.marker_id != kTargetId) || !d.has_pose) continue;
+      const int which = d.marker_id == kOriginId ? 0 : 1;
+      Ray ray;
+      ray.origin = vo_from_cam[k].translation;
+      ray.direction = vo_from_cam[k].rotation * d.pose.cam_from_marker.translation;
+      rays[which].push_back(ray);
+      detections[which].emplace_back(static_cast<int>(k), d);
+    }
+  }
+  result.origin_rays = static_cast<int>(rays[0].size());
+  result.target_rays = static_cast<int>(rays[1].size());
+
+  // Multiple line convergence per marker.
+  Eigen::Vector3d marker_vo[2];
+  for (int which = 0; which < 2; ++which) {
+    LineConvergenceOptions lc;
+    lc.seed = options.seed + which;
+    auto converged = ConvergeRays(rays[which], lc);
+    if (!converged.ok()) {
+      result.reason = std::string(which == 0 ? "origin: " : "target: ") + std::string(converged.status().message());
+      return result;
+    }
+    marker_vo[which] = converged->point;
+    (which == 0 ? result.origin_baseline_deg : result.target_baseline_deg) =
+        converged->max_baseline_angle_rad / kDeg;
+  }
+
+  // VO scale: the robust scale at each marker (its metric detections), then the geometric mean
+  // of the two, so the origin-to-target displacement gets the scale of both ends of the path
+  // (the VO scale drifts between them).
+  double log_scale_sum = 0;
+  for (int which = 0; which < 2; ++which) {
+    std::vector<double> ratios;
+    for (const auto& [k, d] : detections[which]) {
+      auto r = VoScaleFromDetection(d, vo_from_cam[k], marker_vo[which]);
+      if (r.ok()) ratios.push_back(*r);
+    }
+    auto marker_scale = RobustVoScale(ratios);
+    if (!marker_scale.ok()) return {false, "scale: " + std::string(marker_scale.status().message())};
+    log_scale_sum += std::log(marker_scale->metres_per_vo_unit);
+  }
+  const double metres_per_vo_unit = std::exp(log_scale_sum / 2);
+  result.scale_error = metres_per_vo_unit * vo_from_world.scale - 1;
+
+  // Origin orientation: robust mean of vo_R_cam * cam_R_marker, then plane alignment on the map
+  // points around it (floor points seen from the keyframe nearest the origin, plus clutter).
+  std::vector<Eigen::Quaterniond> orientations;
+  for (const auto& [k, d] : detections[0]) {
+    orientations.push_back(vo_from_cam[k].rotation * d.pose.cam_from_marker.rotation);
+  }
+  const Rigid3d vo_from_origin(RobustMeanRotation(orientations), marker_vo[0]);
+  size_t nearest = 0;
+  for (size_t k = 0; k < world_from_cam.size(); ++k) {
+    if (world_from_cam[k].translation.norm() < world_from_cam[nearest].translation.norm()) nearest = k;
+  }
+  const Rigid3d drift_from_world = drifted[nearest] * world_from_cam[nearest].Inverse();
+  std::vector<Eigen::Vector3d> map_points;
+  std::uniform_real_distribution<double> disc(-1.5, 1.5), clutter(0.05, 0.6);
+  for (int i = 0; i < 400; ++i) {
+    Eigen::Vector3d p(disc(rng), disc(rng), 0);
+    if (i % 5 == 0) p.z() = clutter(rng);
+    p += options.map_point_noise_m * Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng));
+    map_points.push_back(vo_from_world * (drift_from_world * p));
+  }
+  PlaneAlignmentOptions pa;
+  const double vo_per_metre = 1 / metres_per_vo_unit;
+  pa.radius = 1.0 * vo_per_metre;
+  pa.plane.inlier_threshold = 0.02 * vo_per_metre;
+  pa.plane.seed = options.seed;
+  auto aligned = AlignMarkerToPlane(vo_from_origin, map_points, pa);
+  if (!aligned.ok()) return {false, "plane: " + std::string(aligned.status().message())};
+  result.plane_correction_deg = aligned->correction_deg;
+
+  auto local_from_vo = LocalFromVo(aligned->frame_from_marker, metres_per_vo_unit);
+  if (!local_from_vo.ok()) return {false, std::string(local_from_vo.status().message())};
+  result.target_local = *local_from_vo * marker_vo[1];
+  result.error = result.target_local - SeedTargetTruth();
+  result.distance_error_m = result.target_local.norm() - SeedTargetTruth().norm();
+  result.ok = true;
+  return result;
+}
+
+}  // namespace geoloc::testing

@@ -1,0 +1,57 @@
+// Seed 002's markers experiment as a synthetic, repeatable run (issue 13 item 5): origin marker
+// at the start, target at X 0.532 m, Y 15.70 m, both 0.20 m on the floor; a right-angle walk
+// at camera height past both; each keyframe rendered (markers warped into a 640x480 image) and
+// detected; VO poses drifted (random-walk scale, rotation and translation errors) under an
+// unknown similarity; then multiple line convergence, plane alignment and the local frame.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include <Eigen/Core>
+
+#include "engine/localization/markers/marker_detector.h"
+
+namespace geoloc::testing {
+
+struct SeedScenarioOptions {
+  bool look_at_floor = false;       // camera pitch: horizon_pitch_deg or floor_pitch_deg down
+  double horizon_pitch_deg = 25;
+  double floor_pitch_deg = 55;
+  double height_m = 1.4;            // camera above the floor
+  double lateral_offset_m = 0.4;    // walk line left of the origin marker
+  double step_m = 0.12;             // keyframe spacing
+  double attitude_jitter_deg = 1.0; // true attitude wobble per keyframe
+  // VO errors per keyframe step (random walks): log-scale, rotation (deg), translation
+  // (fraction of the step, per axis).
+  double vo_scale_walk = 0.003;
+  double vo_rotation_walk_deg = 0.03;
+  double vo_translation_noise = 0.01;
+  double map_point_noise_m = 0.01;  // SLAM map points near the origin marker
+  double max_range_m = 5;           // render a keyframe only when a marker is nearer
+  uint64_t seed = 1;
+};
+
+struct SeedRunResult {
+  bool ok = false;
+  std::string reason;               // when !ok
+  Eigen::Vector3d target_local = Eigen::Vector3d::Zero();  // estimate, origin-marker frame (m)
+  Eigen::Vector3d error = Eigen::Vector3d::Zero();         // estimate - truth
+  double distance_error_m = 0;      // |target| estimate - truth distance
+  int rendered_frames = 0;
+  int origin_rays = 0, target_rays = 0;
+  double origin_baseline_deg = 0, target_baseline_deg = 0;
+  double plane_correction_deg = 0;
+  double scale_error = 0;           // estimated / true metres per VO unit - 1
+};
+
+// The target's true position in the origin marker's frame.
+Eigen::Vector3d SeedTargetTruth();
+
+// One repetition. The detector must know both markers (ids 0 and 1, 0.20 m, DICT_4X4_50).
+SeedRunResult RunSeedScenario(const SeedScenarioOptions& options, const MarkerDetector& detector);
+
+// The detector options the scenario's markers need.
+MarkerDetectorOptions SeedDetectorOptions();
+
+}  // namespace geoloc::testing
