@@ -45,6 +45,8 @@ const char* CommandName(MapCliArgs::Command command) {
     case MapCliArgs::Command::kImportWorldFile: return "import-worldfile";
     case MapCliArgs::Command::kImportXyz: return "import-xyz";
     case MapCliArgs::Command::kImportDem: return "import-dem";
+    case MapCliArgs::Command::kImportLandmarks: return "import-landmarks";
+    case MapCliArgs::Command::kImportMarkers: return "import-markers";
     default: return "help";
   }
 }
@@ -332,6 +334,31 @@ MapCliApp::MapCliApp(MapCliArgs* p) {
   dem->add_option("--name", p->source_name, "Tile name prefix (one input only)")
       ->check([](const std::string& v) { return v.empty() ? "--name is empty" : ""; });
   dem->add_option("--crs", p->crs, "CRS override of the inputs")->check(crs_check);
+
+  CLI::App* landmarks = add("import-landmarks",
+                            "Landmark templates (seed 003) with ground control points: images + "
+                            "GCP files (CSV pixel_x,pixel_y,lat,lon[,h] or GeoJSON), or "
+                            "georeferenced GeoTIFF crops; AKAZE features stored",
+                            MapCliArgs::Command::kImportLandmarks);
+  landmarks->add_option("FILES", p->inputs, "Template images or GeoTIFF crops")->required();
+  landmarks->add_option("--gcps", p->gcp_files,
+                        "GCP file per template image, in the same order (none: GeoTIFF crops)");
+  landmarks->add_option("--name", p->source_name, "Landmark name (one input only)")
+      ->check([](const std::string& v) { return v.empty() ? "--name is empty" : ""; });
+  landmarks->add_option("--max-residual-px", p->max_residual_px,
+                        "Largest GCP residual of the affine fit, template pixels (default 3)")
+      ->check(CLI::PositiveNumber);
+  landmarks->add_option("--height-m", p->gcp_height_m,
+                        "GeoTIFF GCP height, WGS84 ellipsoidal (default: the map origin's)");
+  landmarks->add_option("--crs", p->crs, "CRS override of GeoTIFF inputs")->check(crs_check);
+
+  CLI::App* markers = add("import-markers",
+                          "Surveyed ArUco markers (seed 002) from CSV: dictionary, marker_id, "
+                          "size_m, lat, lon, h (WGS84 ellipsoidal) and optionally qw, qx, qy, qz "
+                          "= enu_from_marker (marker x right, y up, z out of its face; default: "
+                          "flat on the ground, x east, y north)",
+                          MapCliArgs::Command::kImportMarkers);
+  markers->add_option("FILES", p->inputs, "Marker CSV files")->required();
   cli::AddVersionFlags(app);
 }
 
@@ -412,6 +439,8 @@ int RunMapCli(const std::vector<std::string>& args, std::ostream& out, std::ostr
     case MapCliArgs::Command::kImportWorldFile:
     case MapCliArgs::Command::kImportXyz:
     case MapCliArgs::Command::kImportDem:
+    case MapCliArgs::Command::kImportLandmarks:
+    case MapCliArgs::Command::kImportMarkers:
       status = RunMapImport(parsed, out);
       break;
   }

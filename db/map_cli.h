@@ -5,6 +5,7 @@
 #pragma once
 
 #include <ostream>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -20,7 +21,8 @@ inline constexpr int kExitUsage = cli::kExitUsage;
 
 struct MapCliArgs {
   enum class Command {
-    kHelp, kInit, kInfo, kSessions, kImportOrtho, kImportWorldFile, kImportXyz, kImportDem
+    kHelp, kInit, kInfo, kSessions, kImportOrtho, kImportWorldFile, kImportXyz, kImportDem,
+    kImportLandmarks, kImportMarkers
   };
   Command command = Command::kHelp;
   std::string map_path;
@@ -41,6 +43,11 @@ struct MapCliArgs {
   bool jpeg = false;          // store tiles as JPEG
   int zoom = -1;              // import-xyz: -1 = highest present
   double geoid_offset_m = 0;  // import-dem: added to heights (orthometric -> ellipsoidal)
+  // import-landmarks: template images (each with a GCP file given by --gcps, in order) or
+  // georeferenced GeoTIFF crops (no --gcps: GCPs from the geotransform).
+  std::vector<std::string> gcp_files;
+  double max_residual_px = -1;         // -1: the importer's default
+  std::optional<double> gcp_height_m;  // GeoTIFF GCP height (WGS84 ellipsoidal)
 };
 
 // Parses argv without the program name; command kHelp when help or the version was asked for.

@@ -117,5 +117,88 @@ TEST(MapCliImportTest, ImportsGeoTiffIdempotentlyAndRefusesCorruptInput) {
   fs::remove_all(dir);
 }
 
+TEST(MapCliImportTest, ImportsLandmarksFromGeoTiffAndGcpFilesAndRefusesBadGcps) {
+  const fs::path dir =
+      fs::path(::testing::TempDir()) / ("map_cli_landmarks_" + std::to_string(getpid()));
+  fs::create_directories(dir);
+  const std::string map = (dir / "map.sqlite").string();
+  const std::string tif = (dir / "crop.tif").string();
+  WriteTiff(tif, false);
+  ASSERT_EQ(Cli({"init", map, "--origin", "47.3769,8.5417,455"}).code, kExitOk);
+  // A georeferenced crop: GCPs from its geotransform.
+  CliRun crop = Cli({"import-landmarks", map, tif, "--name", "tower"});
+  ASSERT_EQ(crop.code, kExitOk) << crop.err;
+  EXPECT_THAT(crop.out, HasSubstr("as landmark 1 \"tower\": 5 GCPs"));
+  EXPECT_THAT(crop.out, HasSubstr("0.200 m/px"));
+  // An image + GCP CSV (three of the crop's own pixels, lat/lon by gdaltransform from UTM 32N).
+  std::ofstream(dir / "good.csv") << "pixel_x,pixel_y,lat,lon\n"
+                                     "0,0,47.3820270,8.5433356\n"
+                                     "599,0,47.3820334,8.5449227\n"
+                                     "0,499,47.3811291,8.5433434\n";
+  std::ofstream(dir / "collinear.csv") << "pixel_x,pixel_y,lat,lon\n"
+                                          "0,0,47.3820270,8.5433356\n"
+                                          "100,100,47.3818481,8.5436022\n"
+                                          "200,200,47.3816692,8.5438687\n";
+  CliRun mismatch = Cli({"import-landmarks", map, tif, tif, "--gcps",
+                         (dir / "good.csv").string()});
+  EXPECT_EQ(mismatch.code, kExitFailure);
+  EXPECT_THAT(mismatch.err, HasSubstr("one per image"));
+  CliRun collinear =
+      Cli({"import-landmarks", map, tif, "--gcps", (dir / "collinear.csv").string()});
+  EXPECT_EQ(collinear.code, kExitFailure);
+  EXPECT_THAT(collinear.err, HasSubstr("map unchanged"));
+  CliRun good = Cli({"import-landmarks", map, tif, "--gcps", (dir / "good.csv").string(),
+                     "--name", "corner-gcps", "--max-residual-px", "5"});
+  ASSERT_EQ(good.code, kExitOk) << good.err;
+  EXPECT_THAT(good.out, HasSubstr("\"corner-gcps\": 3 GCPs"));
+  {
+    DatabaseOptions read_only;
+    read_only.read_only = true;
+    auto db = SqliteDatabase::Open(map, read_only);
+    ASSERT_TRUE(db.ok());
+    EXPECT_EQ((*db)->CountReferences()->landmarks, 2u);  // the refused ones left nothing
+  }
+  fs::remove_all(dir);
+}
+
+TEST(MapCliImportTest, ImportsSurveyedMarkersAndRefusesBadRows) {
+  const fs::path dir =
+      fs::path(::testing::TempDir()) / ("map_cli_markers_" + std::to_string(getpid()));
+  fs::create_directories(dir);
+  const std::string map = (dir / "map.sqlite").string();
+  ASSERT_EQ(Cli({"init", map, "--origin", "47.3769,8.5417,455"}).code, kExitOk);
+  std::ofstream(dir / "markers.csv") << "dictionary,marker_id,size_m,lat,lon,h,qw,qx,qy,qz\n"
+                                        "DICT_4X4_50,7,0.2,47.37694,8.5417,455.0,,,,\n"
+                                        "DICT_4X4_50,11,0.2,47.37695,8.54172,455.1,1,0,0,0\n";
+  std::ofstream(dir / "bad.csv") << "dictionary,marker_id,size_m,lat,lon,h\n"
+                                    "DICT_4X4_50,3,-0.2,47.37694,8.5417,455.0\n";
+  std::ofstream(dir / "half.csv") << "dictionary,marker_id,size_m,lat,lon,h,qw,qx\n"
+                                     "DICT_4X4_50,3,0.2,47.37694,8.5417,455.0,1,0\n";
+  CliRun good = Cli({"import-markers", map, (dir / "markers.csv").string()});
+  ASSERT_EQ(good.code, kExitOk) << good.err;
+  EXPECT_THAT(good.out, HasSubstr("2 surveyed markers"));
+  CliRun bad = Cli({"import-markers", map, (dir / "bad.csv").string()});
+  EXPECT_EQ(bad.code, kExitFailure);
+  EXPECT_THAT(bad.err, HasSubstr("bad.csv:2"));
+  EXPECT_THAT(bad.err, HasSubstr("map unchanged"));
+  CliRun half = Cli({"import-markers", map, (dir / "half.csv").string()});
+  EXPECT_EQ(half.code, kExitFailure);
+  EXPECT_THAT(half.err, HasSubstr("must all be given"));
+  {
+    DatabaseOptions read_only;
+    read_only.read_only = true;
+    auto db = SqliteDatabase::Open(map, read_only);
+    ASSERT_TRUE(db.ok());
+    EXPECT_EQ((*db)->CountReferences()->markers, 2u);
+    auto m = (*db)->GetMarker(2);
+    ASSERT_TRUE(m.ok());
+    EXPECT_EQ(m->marker_id, 11);
+    EXPECT_NEAR(m->height_m, 455.1, 1e-9);
+    // Footprint: 0.2 m around the marker's ENU position (about 2.2 m north, 1.5 m east).
+    EXPECT_NEAR(0.5 * (m->footprint.min_north_m + m->footprint.max_north_m), 5.56, 0.05);
+  }
+  fs::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace geoloc

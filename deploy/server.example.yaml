@@ -261,3 +261,22 @@ landmark:
     edge_threshold: 0.2
     # Inlier threshold, keyframe pixels
     ransac_threshold_px: 3
+
+marker:
+  # ArUco detection of the map's surveyed markers (seed 002) -> camera fixes
+  enabled: true
+  # Markers within this many prior sigmas ...
+  search_sigma_factor: 3
+  # ... plus this range of the prior
+  visibility_m: 60
+  # Without a position prior: every marker
+  global_search: true
+  # Surveyed marker centre 1-sigma
+  survey_position_sigma_m: 0.02
+  # Surveyed marker orientation 1-sigma
+  survey_rotation_sigma_deg: 0.6
+  detector:
+    # Largest corner RMS of a pose
+    max_reprojection_px: 3
+    # Smaller detections are dropped
+    min_side_px: 8

@@ -6,6 +6,7 @@
 
 #include "common/util/status_macros.h"
 #include "engine/localization/landmarks/landmark_engine.h"
+#include "engine/localization/markers/marker_engine.h"
 #include "engine/localization/ortho_engine.h"
 
 namespace geoloc {
@@ -28,6 +29,12 @@ absl::Status EnableOrthoEngine(MapContext* map, const OrthoRegistrarOptions& opt
 absl::Status EnableLandmarkEngine(MapContext* map, const LandmarkEngineOptions& options) {
   GEOLOC_RETURN_IF_ERROR(options.Validate());
   map->engines.push_back(std::make_unique<LandmarkEngine>(map->db, options));
+  return absl::OkStatus();
+}
+
+absl::Status EnableMarkerEngine(MapContext* map, const MarkerEngineOptions& options) {
+  GEOLOC_RETURN_IF_ERROR(options.Validate());
+  map->engines.push_back(std::make_unique<MarkerEngine>(map->db, options));
   return absl::OkStatus();
 }
 

@@ -9,6 +9,7 @@
 #include "common/geo/geodetic.h"
 #include "engine/core/engine.h"
 #include "engine/localization/landmarks/landmark_engine.h"
+#include "engine/localization/markers/marker_engine.h"
 #include "engine/localization/ortho_registrar.h"
 #include "db/database.h"
 #include "geoloc/v1/localization.pb.h"
@@ -36,6 +37,10 @@ absl::Status EnableOrthoEngine(MapContext* map, const OrthoRegistrarOptions& opt
 // Appends the landmark engine (seed 003) over the map's store; it runs only where the map holds
 // landmarks (HasDataNear). INVALID_ARGUMENT when the options do not validate.
 absl::Status EnableLandmarkEngine(MapContext* map, const LandmarkEngineOptions& options);
+
+// Appends the surveyed-marker engine (seed 002's known markers) over the map's store; it runs
+// only where the map holds markers. INVALID_ARGUMENT when the options do not validate.
+absl::Status EnableMarkerEngine(MapContext* map, const MarkerEngineOptions& options);
 
 // Fresh MapInfo: metadata, counts per kind and coverage boxes (queried from the store).
 absl::StatusOr<v1::MapInfo> BuildMapInfo(const MapContext& map);

@@ -25,6 +25,7 @@ absl::Status GeolocServer::Start() {
   if (options_.enable_landmark) {
     GEOLOC_RETURN_IF_ERROR(EnableLandmarkEngine(map_.get(), options_.landmark));
   }
+  if (options_.enable_marker) GEOLOC_RETURN_IF_ERROR(EnableMarkerEngine(map_.get(), options_.marker));
   pool_ = std::make_unique<ThreadPool>(options_.worker_threads, options_.max_queued_tasks);
   localization_ = std::make_unique<LocalizationService>(map_.get(), pool_.get(), options_);
   map_service_ = std::make_unique<MapServiceImpl>(map_.get(), pool_.get());

@@ -404,6 +404,18 @@ std::vector<ServerOption> BuildOptionList() {
   GEOLOC_OPTION(r, landmark.recognizer.max_log_nfa, "Accept when log10 NFA is below this");
   GEOLOC_OPTION(r, landmark.recognizer.edge_threshold, "Edge-correlation guard (seed 003)");
   GEOLOC_OPTION(r, landmark.recognizer.ransac_threshold_px, "Inlier threshold, keyframe pixels");
+
+  r.Group("Surveyed markers (engine/localization/markers/marker_engine.h)");
+  r.Add("marker.enabled", [](ServerOptions& o) -> auto& { return o.enable_marker; },
+        "ArUco detection of the map's surveyed markers (seed 002) -> camera fixes",
+        "--marker-enabled,!--no-marker");
+  GEOLOC_OPTION(r, marker.search_sigma_factor, "Markers within this many prior sigmas ...");
+  GEOLOC_OPTION(r, marker.visibility_m, "... plus this range of the prior");
+  GEOLOC_OPTION(r, marker.global_search, "Without a position prior: every marker");
+  GEOLOC_OPTION(r, marker.survey_position_sigma_m, "Surveyed marker centre 1-sigma");
+  GEOLOC_OPTION(r, marker.survey_rotation_sigma_deg, "Surveyed marker orientation 1-sigma");
+  GEOLOC_OPTION(r, marker.detector.max_reprojection_px, "Largest corner RMS of a pose");
+  GEOLOC_OPTION(r, marker.detector.min_side_px, "Smaller detections are dropped");
   return r.Take();
 }
 
@@ -489,6 +501,9 @@ absl::Status ServerOptions::Validate() const {
   }
   if (absl::Status s = landmark.Validate(); !s.ok()) {
     return absl::InvalidArgumentError(absl::StrCat("landmark: ", s.message()));
+  }
+  if (absl::Status s = marker.Validate(); !s.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("marker: ", s.message()));
   }
   if (absl::Status s = fusion.Validate(); !s.ok()) {
     return absl::InvalidArgumentError(absl::StrCat("fusion: ", s.message()));

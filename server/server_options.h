@@ -16,6 +16,7 @@
 #include "common/util/logging.h"
 #include "engine/fusion/fusion_options.h"
 #include "engine/localization/landmarks/landmark_engine.h"
+#include "engine/localization/markers/marker_engine.h"
 #include "engine/localization/ortho_registrar_options.h"
 
 namespace geoloc {
@@ -38,6 +39,8 @@ struct ServerOptions {
   OrthoRegistrarOptions ortho;             // its parameters (defaults as measured); ortho.*
   bool enable_landmark = true;             // landmark recognition (runs where the map has some)
   LandmarkEngineOptions landmark;          // landmark.*
+  bool enable_marker = true;               // surveyed ArUco markers (where the map has some)
+  MarkerEngineOptions marker;              // marker.*
 
   // OK when every value is in range; INVALID_ARGUMENT naming the first bad one.
   absl::Status Validate() const;

@@ -39,3 +39,11 @@ if(GEOLOC_BUILD_BENCHMARKS)
   geoloc_add_executable(NAME geoloc-marker-benchmark SRCS marker_benchmark.cc
     LINK_LIBS geoloc::markers geoloc::marker_scene benchmark::benchmark)
 endif()
+
+# Surveyed markers as an engine::Engine (own target: engine_core sits between).
+geoloc_add_library(NAME marker_engine
+  SRCS marker_engine.cc
+  PUBLIC_LINK_LIBS geoloc::engine_core geoloc::markers
+  PRIVATE_LINK_LIBS geoloc::util absl::str_format)
+geoloc_add_test(NAME markers/marker_engine SRCS marker_engine_test.cc
+  LINK_LIBS geoloc::marker_engine geoloc::marker_scene geoloc::geo geoloc::db)
