@@ -11,19 +11,23 @@
 namespace geoloc {
 namespace {
 
-cv::UsacParams UsacFor(const OrthoRegistrarOptions& o, bool homography) {
+
+}  // namespace
+
+cv::UsacParams UsacPreset(int usac_method, double threshold_px, double confidence,
+                          int max_iterations, uint32_t seed, bool homography) {
   cv::UsacParams p;
-  p.threshold = o.ransac_threshold_px;
-  p.confidence = o.ransac_confidence;
-  p.maxIterations = o.ransac_max_iterations;
-  p.randomGeneratorState = static_cast<int>(o.rng_seed);
+  p.threshold = threshold_px;
+  p.confidence = confidence;
+  p.maxIterations = max_iterations;
+  p.randomGeneratorState = static_cast<int>(seed);
   p.isParallel = false;
   p.sampler = cv::SAMPLING_UNIFORM;
   p.score = cv::SCORE_METHOD_MSAC;
   p.loMethod = cv::LOCAL_OPTIM_INNER_AND_ITER_LO;
   p.loSampleSize = 16;
   p.loIterations = 15;
-  switch (o.usac_method) {  // as OpenCV's own flag presets (usac/ransac_solvers.cpp)
+  switch (usac_method) {  // as OpenCV's own flag presets (usac/ransac_solvers.cpp)
     case cv::USAC_MAGSAC:
       p.score = cv::SCORE_METHOD_MAGSAC;
       p.loMethod = cv::LOCAL_OPTIM_SIGMA;
@@ -47,8 +51,6 @@ cv::UsacParams UsacFor(const OrthoRegistrarOptions& o, bool homography) {
   }
   return p;
 }
-
-}  // namespace
 
 // Features of `tiles` inside `box`, each kept only by the tile with the nearest footprint centre
 // among those containing it (overlapping tiles would otherwise duplicate features and defeat
@@ -124,7 +126,8 @@ cv::Mat FitModel(const std::vector<cv::Point2f>& grid_px, const std::vector<cv::
                 : cv::estimateAffine2D(grid_px, kf_px, *mask, cv::RANSAC, o.ransac_threshold_px,
                                        o.ransac_max_iterations, o.ransac_confidence);
   } else {
-    const cv::UsacParams params = UsacFor(o, homography);
+    const cv::UsacParams params = UsacPreset(o.usac_method, o.ransac_threshold_px, o.ransac_confidence,
+                                             o.ransac_max_iterations, o.rng_seed, homography);
     model = homography ? cv::findHomography(grid_px, kf_px, *mask, params)
                        : cv::estimateAffine2D(grid_px, kf_px, *mask, params);
   }

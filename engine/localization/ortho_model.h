@@ -3,10 +3,12 @@
 // classic RANSAC) of a homography or affine model, and the edge-correlation verification.
 #pragma once
 
+#include <cstdint>
 #include <memory>
 #include <vector>
 
 #include <Eigen/Core>
+#include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
 
 #include "absl/status/statusor.h"
@@ -36,6 +38,11 @@ ReferenceSet GatherReference(const std::vector<std::shared_ptr<const OrthoTileDa
 absl::StatusOr<ReferenceSet> RenderedReference(
     const std::vector<std::shared_ptr<const OrthoTileData>>& tiles, const EnuGrid& grid,
     const FeatureOptions& features, bool root_sift);
+
+// OpenCV USAC parameters as OpenCV's own flag presets set them (usac/ransac_solvers.cpp) for
+// `usac_method` (cv::USAC_MAGSAC, ACCURATE, FAST, PROSAC, else DEFAULT), seeded, single-threaded.
+cv::UsacParams UsacPreset(int usac_method, double threshold_px, double confidence,
+                          int max_iterations, uint32_t seed, bool homography);
 
 // Robust model from `from` to `to` (3x3, affine models with a last row 0 0 1; empty on
 // failure) and the inlier mask, seeded with options.rng_seed. May throw cv::Exception.

@@ -8,6 +8,7 @@
 
 #include "absl/strings/str_format.h"
 #include "common/util/status_macros.h"
+#include "engine/core/search_region.h"
 
 namespace geoloc {
 
@@ -21,22 +22,9 @@ absl::Status LandmarkEngineOptions::Validate() const {
   return absl::OkStatus();
 }
 
-EnuBox LandmarkEngine::SearchBox(const engine::KeyframeInput& input) const {
-  if (!input.position) {
-    constexpr double kWorld = 4e7;
-    return {-kWorld, -kWorld, kWorld, kWorld};
-  }
-  const Eigen::Vector3d& c = input.position->position_in_enu;
-  const double reach = options_.search_sigma_factor * input.position->horizontal_sigma_m +
-                       options_.footprint_radius_m;
-  return {c.x() - reach, c.y() - reach, c.x() + reach, c.y() + reach};
-}
-
 absl::StatusOr<bool> LandmarkEngine::HasDataNear(const engine::KeyframeInput& input) const {
   if (!input.position && !options_.global_search) return false;
-  GEOLOC_ASSIGN_OR_RETURN(std::vector<ReferenceFootprint> found,
-                          store_->QueryFootprints(SearchBox(input), ReferenceKind::kLandmark, 1));
-  return !found.empty();
+  return engine::HasReferencesIn(store_, SearchBox(input), kind());
 }
 
 absl::StatusOr<std::shared_ptr<const LandmarkTemplate>> LandmarkEngine::Template(

@@ -10,6 +10,7 @@
 #include <mutex>
 
 #include "engine/core/engine.h"
+#include "engine/core/search_region.h"
 #include "engine/localization/landmarks/landmark_georeferencer.h"
 #include "engine/localization/landmarks/landmark_recognizer.h"
 #include "engine/localization/landmarks/landmark_template.h"
@@ -41,7 +42,9 @@ class LandmarkEngine final : public engine::Engine {
   absl::StatusOr<engine::EngineResult> Localize(const engine::KeyframeInput& input) const override;
 
  private:
-  EnuBox SearchBox(const engine::KeyframeInput& input) const;
+  EnuBox SearchBox(const engine::KeyframeInput& input) const {
+    return engine::PriorSearchBox(input, options_.search_sigma_factor, options_.footprint_radius_m);
+  }
   absl::StatusOr<std::shared_ptr<const LandmarkTemplate>> Template(int64_t id) const;
 
   ReferenceStore* store_;

@@ -12,35 +12,11 @@
 
 #include "absl/strings/str_format.h"
 #include "common/util/status_macros.h"
+#include "engine/localization/ortho_model.h"
 #include "engine/localization/registration_checks.h"
 
 namespace geoloc {
 namespace {
-
-cv::UsacParams Usac(const LandmarkRecognizerOptions& o, bool homography) {
-  cv::UsacParams p;
-  p.threshold = o.ransac_threshold_px;
-  p.confidence = o.ransac_confidence;
-  p.maxIterations = o.ransac_max_iterations;
-  p.randomGeneratorState = static_cast<int>(o.rng_seed);
-  p.isParallel = false;
-  p.sampler = cv::SAMPLING_UNIFORM;
-  p.score = cv::SCORE_METHOD_MSAC;
-  p.loMethod = cv::LOCAL_OPTIM_INNER_AND_ITER_LO;
-  p.loSampleSize = 16;
-  p.loIterations = 15;
-  if (o.usac_method == cv::USAC_MAGSAC) {
-    p.score = cv::SCORE_METHOD_MAGSAC;
-    p.loMethod = cv::LOCAL_OPTIM_SIGMA;
-    p.loSampleSize = homography ? 75 : 50;
-    p.loIterations = homography ? 15 : 10;
-  } else if (o.usac_method == cv::USAC_ACCURATE) {
-    p.loMethod = cv::LOCAL_OPTIM_GC;
-    p.loSampleSize = 20;
-    p.loIterations = 25;
-  }
-  return p;
-}
 
 // Nearest and second nearest row (Hamming over 64-bit words) of `q` among `rows` rows.
 void NearestTwo(const uint64_t* q, const uint64_t* w, size_t rows, int wpr, int* best,
@@ -218,7 +194,8 @@ absl::StatusOr<LandmarkMatch> RecognizeLandmark(const LandmarkQuery& query,
                                                 o.ransac_threshold_px, o.ransac_max_iterations,
                                                 o.ransac_confidence);
     } else {
-      const cv::UsacParams params = Usac(o, homography);
+      const cv::UsacParams params = UsacPreset(o.usac_method, o.ransac_threshold_px, o.ransac_confidence,
+                                             o.ransac_max_iterations, o.rng_seed, homography);
       model = homography ? cv::findHomography(tpl, qry, mask, params)
                          : cv::estimateAffine2D(tpl, qry, mask, params);
     }

@@ -9,6 +9,7 @@
 
 #include "absl/strings/str_format.h"
 #include "common/util/status_macros.h"
+#include "engine/core/search_region.h"
 #include "engine/localization/markers/marker_frames.h"
 
 namespace geoloc {
@@ -23,22 +24,9 @@ absl::Status MarkerEngineOptions::Validate() const {
   return absl::OkStatus();
 }
 
-EnuBox MarkerEngine::SearchBox(const engine::KeyframeInput& input) const {
-  if (!input.position) {
-    constexpr double kWorld = 4e7;
-    return {-kWorld, -kWorld, kWorld, kWorld};
-  }
-  const Eigen::Vector3d& c = input.position->position_in_enu;
-  const double reach =
-      options_.search_sigma_factor * input.position->horizontal_sigma_m + options_.visibility_m;
-  return {c.x() - reach, c.y() - reach, c.x() + reach, c.y() + reach};
-}
-
 absl::StatusOr<bool> MarkerEngine::HasDataNear(const engine::KeyframeInput& input) const {
   if (!input.position && !options_.global_search) return false;
-  GEOLOC_ASSIGN_OR_RETURN(std::vector<ReferenceFootprint> found,
-                          store_->QueryFootprints(SearchBox(input), ReferenceKind::kMarker, 1));
-  return !found.empty();
+  return engine::HasReferencesIn(store_, SearchBox(input), kind());
 }
 
 absl::StatusOr<engine::EngineResult> MarkerEngine::Localize(

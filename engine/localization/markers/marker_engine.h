@@ -5,6 +5,7 @@
 #pragma once
 
 #include "engine/core/engine.h"
+#include "engine/core/search_region.h"
 #include "engine/localization/markers/marker_detector.h"
 
 namespace geoloc {
@@ -33,7 +34,9 @@ class MarkerEngine final : public engine::Engine {
   absl::StatusOr<engine::EngineResult> Localize(const engine::KeyframeInput& input) const override;
 
  private:
-  EnuBox SearchBox(const engine::KeyframeInput& input) const;
+  EnuBox SearchBox(const engine::KeyframeInput& input) const {
+    return engine::PriorSearchBox(input, options_.search_sigma_factor, options_.visibility_m);
+  }
   ReferenceStore* store_;
   MarkerEngineOptions options_;
 };
