@@ -20,3 +20,7 @@ geoloc_add_test(NAME integration/server_logging SRCS server_logging_test.cc
 if(TARGET test_integration_server_logging)  # absent with GEOLOC_BUILD_TESTS=OFF
   add_dependencies(test_integration_server_logging ${integration_bins})
 endif()
+geoloc_add_test(NAME integration/marker_fix SRCS marker_fix_test.cc
+  LINK_LIBS geoloc::integration_testing geoloc::marker_scene geoloc::geo opencv_imgcodecs
+  LABELS integration process)
+add_dependencies(test_integration_marker_fix ${integration_bins})
