@@ -20,4 +20,17 @@ absl::StatusOr<bool> HasReferencesIn(ReferenceStore* store, const EnuBox& box,
   return !found->empty();
 }
 
+absl::StatusOr<std::vector<ReferenceFootprint>> CandidateReferences(
+    ReferenceStore* store, const KeyframeInput& input, ReferenceKind kind, double sigma_factor,
+    double reach_m, bool global_search, int limit, const char* what, std::string* why_none) {
+  if (!input.position && !global_search) {
+    *why_none = "needs a position prior (global search off)";
+    return std::vector<ReferenceFootprint>();
+  }
+  absl::StatusOr<std::vector<ReferenceFootprint>> found =
+      store->QueryFootprints(PriorSearchBox(input, sigma_factor, reach_m), kind, limit);
+  if (found.ok() && found->empty()) *why_none = std::string("no ") + what + " near the prior";
+  return found;
+}
+
 }  // namespace geoloc::engine

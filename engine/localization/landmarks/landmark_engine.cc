@@ -60,17 +60,12 @@ absl::StatusOr<engine::EngineResult> LandmarkEngine::Localize(
                             .count();
     return result;
   };
-  if (!input.position && !options_.global_search) {
-    result.reason = "needs a position prior (global search off)";
-    return done();
-  }
   GEOLOC_ASSIGN_OR_RETURN(
-      std::vector<ReferenceFootprint> rows,
-      store_->QueryFootprints(SearchBox(input), ReferenceKind::kLandmark, options_.max_candidates));
-  if (rows.empty()) {
-    result.reason = "no landmark templates near the prior";
-    return done();
-  }
+      const std::vector<ReferenceFootprint> rows,
+      engine::CandidateReferences(store_, input, ReferenceKind::kLandmark, options_.search_sigma_factor,
+                                  options_.footprint_radius_m, options_.global_search, options_.max_candidates,
+                                  "landmark templates", &result.reason));
+  if (rows.empty()) return done();
   std::vector<LandmarkTemplate> candidates;
   candidates.reserve(rows.size());
   for (const ReferenceFootprint& row : rows) {

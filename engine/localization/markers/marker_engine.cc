@@ -44,17 +44,12 @@ absl::StatusOr<engine::EngineResult> MarkerEngine::Localize(
     }
     return result;
   };
-  if (!input.position && !options_.global_search) {
-    result.reason = "needs a position prior (global search off)";
-    return done();
-  }
   GEOLOC_ASSIGN_OR_RETURN(
-      std::vector<ReferenceFootprint> rows,
-      store_->QueryFootprints(SearchBox(input), ReferenceKind::kMarker, options_.max_markers));
-  if (rows.empty()) {
-    result.reason = "no surveyed markers near the prior";
-    return done();
-  }
+      const std::vector<ReferenceFootprint> rows,
+      engine::CandidateReferences(store_, input, ReferenceKind::kMarker, options_.search_sigma_factor,
+                                  options_.visibility_m, options_.global_search, options_.max_markers,
+                                  "surveyed markers", &result.reason));
+  if (rows.empty()) return done();
   GEOLOC_ASSIGN_OR_RETURN(const MapMeta meta, store_->GetMapMeta());
   const LocalFrame frame(
       {meta.origin_latitude_deg, meta.origin_longitude_deg, meta.origin_height_m});
