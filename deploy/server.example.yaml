@@ -175,6 +175,10 @@ ortho:
     affine_tilts: 0
     # SIFT contrast threshold
     sift_contrast_threshold: 0.02
+    # CLAHE clip limit of the grey image before detection (0 = off)
+    clahe_clip_limit: 0
+    # CLAHE tile side, pixels
+    clahe_tile_px: 128
     # AKAZE detector threshold
     akaze_threshold: 0.0005
     # ORB FAST threshold
@@ -260,6 +264,15 @@ ortho:
   max_attitude_deviation_deg: 3
   # PnP with the attitude prior as a soft term
   use_attitude_prior_in_pose: true
+  # sub-pixel refinement of the inliers' ortho positions (kept when it lowers the RMS)
+  refine_points: false
+  refinement:
+    # refinement template half side, pixels
+    patch_radius_px: 8
+    # refinement shift search half width, pixels
+    search_px: 3
+    # refinement peak correlation needed
+    min_zncc: 0.6
   # AGL hypotheses tried without altitude, metres
   scale_search_agl_m: [30, 60, 120, 15]
   # Drop keypoints on roads (needs a semantic layer)

@@ -390,6 +390,9 @@ std::vector<ServerOption> BuildOptionList() {
   GEOLOC_OPTION(r, ortho.features.max_features, "Keyframe features (strongest); 0 = no limit");
   GEOLOC_OPTION(r, ortho.features.affine_tilts, "ASIFT tilts; 0 = off");
   GEOLOC_OPTION(r, ortho.features.sift_contrast_threshold, "SIFT contrast threshold");
+  GEOLOC_OPTION(r, ortho.features.clahe_clip_limit,
+                "CLAHE clip limit of the grey image before detection (0 = off)");
+  GEOLOC_OPTION(r, ortho.features.clahe_tile_px, "CLAHE tile side, pixels");
   GEOLOC_OPTION(r, ortho.features.akaze_threshold, "AKAZE detector threshold");
   GEOLOC_OPTION(r, ortho.features.orb_fast_threshold, "ORB FAST threshold");
   GEOLOC_OPTION(r, ortho.root_sift, "RootSIFT descriptors");
@@ -445,6 +448,11 @@ std::vector<ServerOption> BuildOptionList() {
   GEOLOC_OPTION(r, ortho.edge_check_guided, "Edge-correlation check on guided ones too");
   GEOLOC_OPTION(r, ortho.max_attitude_deviation_deg, "Largest deviation from the attitude prior");
   GEOLOC_OPTION(r, ortho.use_attitude_prior_in_pose, "PnP with the attitude prior as a soft term");
+  GEOLOC_OPTION(r, ortho.refine_points,
+                "sub-pixel refinement of the inliers' ortho positions (kept when it lowers the RMS)");
+  GEOLOC_OPTION(r, ortho.refinement.patch_radius_px, "refinement template half side, pixels");
+  GEOLOC_OPTION(r, ortho.refinement.search_px, "refinement shift search half width, pixels");
+  GEOLOC_OPTION(r, ortho.refinement.min_zncc, "refinement peak correlation needed");
   GEOLOC_OPTION(r, ortho.scale_search_agl_m, "AGL hypotheses tried without altitude, metres");
   GEOLOC_OPTION(r, ortho.filter_roads, "Drop keypoints on roads (needs a semantic layer)");
   GEOLOC_OPTION(r, ortho.filter_buildings, "Drop keypoints on buildings (needs a semantic layer)");

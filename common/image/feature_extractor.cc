@@ -133,6 +133,10 @@ absl::Status FeatureOptions::Validate() const {
   if (!(akaze_threshold > 0 && akaze_threshold < 1)) {
     return absl::InvalidArgumentError("akaze_threshold must be in (0, 1)");
   }
+  if (!(clahe_clip_limit >= 0 && clahe_clip_limit <= 40)) {
+    return absl::InvalidArgumentError("clahe_clip_limit must be in [0, 40]");
+  }
+  if (clahe_tile_px < 8) return absl::InvalidArgumentError("clahe_tile_px must be >= 8");
   if (orb_fast_threshold < 1 || orb_fast_threshold > 255) {
     return absl::InvalidArgumentError("orb_fast_threshold must be in [1, 255]");
   }
@@ -140,9 +144,14 @@ absl::Status FeatureOptions::Validate() const {
 }
 
 std::string FeatureOptions::ToParams() const {
-  return absl::StrFormat("detector=%s;max=%d;tilts=%d;sift_contrast=%g;akaze=%g;orb_fast=%d",
-                         FeatureDetectorName(detector), max_features, affine_tilts,
-                         sift_contrast_threshold, akaze_threshold, orb_fast_threshold);
+  std::string params =
+      absl::StrFormat("detector=%s;max=%d;tilts=%d;sift_contrast=%g;akaze=%g;orb_fast=%d",
+                      FeatureDetectorName(detector), max_features, affine_tilts,
+                      sift_contrast_threshold, akaze_threshold, orb_fast_threshold);
+  if (clahe_clip_limit > 0) {
+    absl::StrAppendFormat(&params, ";clahe=%g/%d", clahe_clip_limit, clahe_tile_px);
+  }
+  return params;
 }
 
 absl::StatusOr<Features> ExtractFeatures(const cv::Mat& image, const FeatureOptions& options,
@@ -163,6 +172,13 @@ absl::StatusOr<Features> ExtractFeatures(const cv::Mat& image, const FeatureOpti
       gray = image;
     } else {
       cv::cvtColor(image, gray, image.channels() == 3 ? cv::COLOR_BGR2GRAY : cv::COLOR_BGRA2GRAY);
+    }
+    if (options.clahe_clip_limit > 0) {
+      const cv::Size tiles(std::max(1, (gray.cols + options.clahe_tile_px / 2) / options.clahe_tile_px),
+                           std::max(1, (gray.rows + options.clahe_tile_px / 2) / options.clahe_tile_px));
+      cv::Mat equalised;
+      cv::createCLAHE(options.clahe_clip_limit, tiles)->apply(gray, equalised);
+      gray = equalised;
     }
     std::vector<View> views;
     views.push_back({gray, mask, cv::Matx23d(1, 0, 0, 0, 1, 0)});

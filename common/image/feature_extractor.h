@@ -30,6 +30,11 @@ struct FeatureOptions {
   double sift_contrast_threshold = 0.02;  // below OpenCV's 0.04: aerial texture is low-contrast
   double akaze_threshold = 0.0005;
   int orb_fast_threshold = 10;
+  // > 0: contrast-limited adaptive histogram equalisation (CLAHE, clip limit, tiles of about
+  // clahe_tile_px) of the grey image before detection, against exposure, gamma and shadow
+  // differences between the keyframe and the map. 0 = off.
+  double clahe_clip_limit = 0;
+  int clahe_tile_px = 128;
 
   absl::Status Validate() const;
   // "detector=SIFT;max=2000;..." recorded with stored features.

@@ -33,6 +33,41 @@ TEST(FeatureExtractorTest, EveryDetectorFindsFeaturesWithinTheLimit) {
   }
 }
 
+// CLAHE (clahe_clip_limit) against a dim, low-contrast copy of the image (a third of the
+// contrast, darker): without it SIFT's contrast threshold loses most features there; with it the
+// dim copy keeps about as many as the original and they sit at the same places.
+TEST(FeatureExtractorTest, ClaheRecoversFeaturesOfALowContrastImage) {
+  const cv::Mat bright = testing::SyntheticAerialTexture(480, 360, 7);
+  cv::Mat dim;
+  bright.convertTo(dim, -1, 0.33, 10);
+  FeatureOptions plain;
+  plain.max_features = 0;
+  FeatureOptions clahe = plain;
+  clahe.clahe_clip_limit = 2;
+  clahe.clahe_tile_px = 96;
+  const size_t n_bright = ExtractFeatures(bright, plain)->keypoints.size();
+  const size_t n_dim = ExtractFeatures(dim, plain)->keypoints.size();
+  auto eq_bright = ExtractFeatures(bright, clahe), eq_dim = ExtractFeatures(dim, clahe);
+  ASSERT_TRUE(eq_bright.ok() && eq_dim.ok());
+  EXPECT_LT(n_dim, n_bright / 2) << "the dim copy should lose features without CLAHE";
+  EXPECT_GT(eq_dim->keypoints.size(), eq_bright->keypoints.size() * 6 / 10);
+  // Repeatability: most dim-copy keypoints have a bright-image keypoint within 1.5 px.
+  int repeated = 0;
+  for (const cv::KeyPoint& k : eq_dim->keypoints) {
+    for (const cv::KeyPoint& b : eq_bright->keypoints) {
+      if (cv::norm(k.pt - b.pt) < 1.5) {
+        ++repeated;
+        break;
+      }
+    }
+  }
+  EXPECT_GT(repeated, static_cast<int>(eq_dim->keypoints.size()) * 6 / 10);
+  FeatureOptions bad;
+  bad.clahe_clip_limit = -1;
+  EXPECT_FALSE(bad.Validate().ok());
+  EXPECT_NE(clahe.ToParams(), plain.ToParams());
+}
+
 TEST(FeatureExtractorTest, MaskExcludesRegion) {
   const cv::Mat image = testing::SyntheticAerialTexture(400, 300, 3);
   cv::Mat mask(image.size(), CV_8U, cv::Scalar(255));

@@ -10,6 +10,7 @@ geoloc_add_library(NAME localization
     rendered_reference_cache.cc
     ortho_model.cc
     keyframe_view.cc
+    point_refinement.cc
     ortho_registrar.cc
     object_geolocator.cc
   PUBLIC_LINK_LIBS geoloc::geo geoloc::geometry geoloc::image geoloc::map Eigen3::Eigen
@@ -24,6 +25,8 @@ geoloc_add_library(NAME ortho_engine
   PRIVATE_LINK_LIBS absl::str_format)
 
 geoloc_add_test(NAME localization/terrain SRCS terrain_test.cc LINK_LIBS geoloc::localization)
+geoloc_add_test(NAME localization/point_refinement SRCS point_refinement_test.cc
+  LINK_LIBS geoloc::localization geoloc::testing opencv_imgproc)
 geoloc_add_test(NAME localization/ground_pose SRCS ground_pose_test.cc
   LINK_LIBS geoloc::localization opencv_calib3d)
 geoloc_add_test(NAME localization/registration_checks SRCS registration_checks_test.cc

@@ -16,6 +16,7 @@
 #include "engine/localization/ground_pose.h"
 #include "engine/localization/keyframe_view.h"
 #include "engine/localization/ortho_model.h"
+#include "engine/localization/point_refinement.h"
 #include "engine/localization/registration_checks.h"
 #include "engine/localization/terrain.h"
 
@@ -526,23 +527,47 @@ absl::StatusOr<OrthoRegistration> OrthoRegistrar::Register(
       }
       return false;
     };
+    // Ortho position of each match: the reference feature's, or (refinement) where dense local
+    // alignment puts the keyframe point's content in the ortho.
+    std::vector<Eigen::Vector2d> match_enu(n_matches);
+    for (int i = 0; i < n_matches; ++i) match_enu[i] = reference.enu[(*matches)[i].trainIdx];
+    std::optional<RefinedPoints> refined;
+    if (options_.refine_points && view->rectified) {
+      std::vector<cv::Point2f> inlier_view_px;
+      std::vector<Eigen::Vector2d> inlier_enu;
+      for (int i = 0; i < n_matches; ++i) {
+        if (!inlier_mask[i]) continue;
+        inlier_view_px.push_back(matched_px[i]);
+        inlier_enu.push_back(match_enu[i]);
+      }
+      refined = RefineOrthoPositions(*tiles, box, *view,
+                                     grid.EnuFromPixel() * model_from_grid.inv(), inlier_view_px,
+                                     inlier_enu, options_.refinement);
+    }
+    auto ground_points = [&](bool use_refined, std::vector<cv::Point2d>* pixels,
+                             std::vector<Eigen::Vector3d>* points,
+                             std::vector<cv::Point2d>* vehicle_pixels,
+                             std::vector<Eigen::Vector3d>* vehicle_points) {
+      for (int i = 0, k = 0; i < n_matches; ++i) {
+        if (!inlier_mask[i]) continue;
+        const Eigen::Vector2d en = use_refined ? refined->enu[k] : match_enu[i];
+        ++k;
+        const Eigen::Vector3d point(en.x(), en.y(),
+                                    terrain.UpAt(en.x(), en.y()).value_or(ground_up_prior));
+        const bool vehicle = options_.exclude_vehicles_from_pose && on_vehicle(raw[i]);
+        (vehicle ? vehicle_pixels : pixels)->push_back(raw[i]);
+        (vehicle ? vehicle_points : points)->push_back(point);
+      }
+      if (static_cast<int>(pixels->size()) < options_.min_pose_points) {
+        pixels->insert(pixels->end(), vehicle_pixels->begin(), vehicle_pixels->end());
+        points->insert(points->end(), vehicle_points->begin(), vehicle_points->end());
+      }
+    };
     std::vector<cv::Point2d> pixels;
     std::vector<Eigen::Vector3d> points;
     std::vector<cv::Point2d> vehicle_pixels;
     std::vector<Eigen::Vector3d> vehicle_points;
-    for (int i = 0; i < n_matches; ++i) {
-      if (!inlier_mask[i]) continue;
-      const Eigen::Vector2d& en = reference.enu[(*matches)[i].trainIdx];
-      const Eigen::Vector3d point(en.x(), en.y(),
-                                  terrain.UpAt(en.x(), en.y()).value_or(ground_up_prior));
-      const bool vehicle = options_.exclude_vehicles_from_pose && on_vehicle(raw[i]);
-      (vehicle ? vehicle_pixels : pixels).push_back(raw[i]);
-      (vehicle ? vehicle_points : points).push_back(point);
-    }
-    if (static_cast<int>(pixels.size()) < options_.min_pose_points) {
-      pixels.insert(pixels.end(), vehicle_pixels.begin(), vehicle_pixels.end());
-      points.insert(points.end(), vehicle_points.begin(), vehicle_points.end());
-    }
+    ground_points(false, &pixels, &points, &vehicle_pixels, &vehicle_points);
     GroundPoseOptions pose_options;
     pose_options.min_sigma_px = options_.min_reprojection_sigma_px;
     pose_options.min_points = std::min(options_.min_pose_points, static_cast<int>(pixels.size()));
@@ -562,6 +587,23 @@ absl::StatusOr<OrthoRegistration> OrthoRegistrar::Register(
       points.insert(points.end(), vehicle_points.begin(), vehicle_points.end());
       pose_options.min_points = std::min(options_.min_pose_points, static_cast<int>(pixels.size()));
       pose = EstimateGroundPose(pixels, points, camera, pose_options);
+    }
+    bool used_refined = false;
+    if (pose.ok() && refined && refined->refined_count >= options_.min_pose_points) {
+      // The refined correspondences, kept only when they fit the camera better.
+      std::vector<cv::Point2d> r_pixels, r_vehicle_pixels;
+      std::vector<Eigen::Vector3d> r_points, r_vehicle_points;
+      ground_points(true, &r_pixels, &r_points, &r_vehicle_pixels, &r_vehicle_points);
+      GroundPoseOptions r_options = pose_options;
+      r_options.min_points = std::min(options_.min_pose_points, static_cast<int>(r_pixels.size()));
+      absl::StatusOr<GroundPose> r_pose = EstimateGroundPose(r_pixels, r_points, camera, r_options);
+      if (r_pose.ok() && r_pose->rms_px < pose->rms_px &&
+          r_pose->inliers.size() + 2 >= pose->inliers.size()) {
+        pose = std::move(r_pose);
+        pixels = std::move(r_pixels);
+        points = std::move(r_points);
+        used_refined = true;
+      }
     }
     times.pose_ms += MsSince(t);
     const cv::Vec3d centre =
@@ -620,6 +662,7 @@ absl::StatusOr<OrthoRegistration> OrthoRegistrar::Register(
     out.ortho_upsampled = hypothesis.upsampled;
     out.edge_correlation = edge;
     out.reprojection_rms_px = pose->rms_px;
+    out.refined_points = used_refined ? refined->refined_count : 0;
     out.ground_from_image = ground_from_image;
     out.ground_up_m = centre_up;
     out.keyframe_gsd_m = check.gsd_m;

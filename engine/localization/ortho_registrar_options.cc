@@ -23,6 +23,7 @@ absl::Status Positive(double value, const char* name) {
 absl::Status OrthoRegistrarOptions::Validate() const {
   if (absl::Status s = features.Validate(); !s.ok()) return s;
   if (absl::Status s = matching.Validate(); !s.ok()) return s;
+  if (absl::Status s = refinement.Validate(); !s.ok()) return s;
   if (tile_max_features < 0) return absl::InvalidArgumentError("tile_max_features must be >= 0");
   if (usac_method != cv::RANSAC && usac_method != cv::USAC_DEFAULT &&
       usac_method != cv::USAC_MAGSAC && usac_method != cv::USAC_ACCURATE &&

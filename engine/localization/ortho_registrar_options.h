@@ -11,6 +11,7 @@
 #include "absl/status/status.h"
 #include "common/image/feature_extractor.h"
 #include "common/image/feature_matcher.h"
+#include "engine/localization/point_refinement.h"
 
 namespace geoloc {
 
@@ -84,6 +85,11 @@ struct OrthoRegistrarOptions {
   bool edge_check_guided = false;
   double max_attitude_deviation_deg = 3;   // vs the attitude prior (at least 6 prior sigmas)
   bool use_attitude_prior_in_pose = true;  // PnP with the prior's attitude as a soft constraint
+  // Sub-pixel refinement of the inliers' ortho positions by local gradient alignment
+  // (point_refinement.h) on rectified views; the refined pose is kept only when its
+  // reprojection RMS is lower than the unrefined pose's.
+  bool refine_points = false;
+  PointRefinementOptions refinement;
   std::vector<double> scale_search_agl_m = {30, 60, 120, 15};
 
   // Keypoint filters of seed 001 (off by default). The vehicle filter drops keyframe keypoints

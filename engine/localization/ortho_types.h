@@ -82,6 +82,7 @@ struct OrthoRegistration {
   bool ortho_upsampled = false;    // map features from the ortho rendered finer than stored
   double edge_correlation = 0;     // normalized edge correlation, [-1, 1]
   double reprojection_rms_px = 0;  // of the PnP inliers
+  int refined_points = 0;          // sub-pixel refined correspondences the pose used (0: none)
   // Undistorted full-resolution pixel (u, v, 1) -> ground (east, north, 1), ENU metres.
   cv::Matx33d ground_from_image = cv::Matx33d::eye();
   double ground_up_m = 0;     // ENU up of the ground under the footprint centre

@@ -6,6 +6,7 @@
 # frames' known poses, plus wrong-place trials (prior shifted by a seeded 50-500 m, or by a
 # footprint-scaled shift for the 4 km NGI frames).
 #   tests/bench/realdata_eval.sh [OUT_DIR]     (default build/realdata)
+# GEOLOC_EVAL_SET="ortho.refine_points=true ..." passes engine options (--set) to every pair.
 # Exit 77 (skipped) when the data is absent; prints one summary line per pair and method.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
@@ -32,6 +33,7 @@ run_pair() {  # name map wrong_min wrong_max query...
   shift 4
   local args=("${ngi_args[@]}")
   [[ "$name" == odm* ]] && args=("${odm_args[@]}")
+  for kv in ${GEOLOC_EVAL_SET:-}; do args+=(--set "$kv"); done
   "$photos" localize --map "$map" --photos "$@" "${args[@]}" --wrong-place 5 \
     --wrong-shift-m "$wmin,$wmax" --seed 9 --out "$out/$name" >"$out/$name.json" \
     2>"$out/$name.log"

@@ -14,6 +14,14 @@ absl::Status AppearanceOptions::Validate() const {
     return absl::InvalidArgumentError("blur and noise must be >= 0");
   if (jpeg_quality < 1 || jpeg_quality > 100)
     return absl::InvalidArgumentError("jpeg_quality must be in [1, 100]");
+  if (shadow_strength < 0 || shadow_strength >= 1)
+    return absl::InvalidArgumentError("shadow_strength must be in [0, 1)");
+  if (!(sun_elevation_deg > 0 && sun_elevation_deg <= 90))
+    return absl::InvalidArgumentError("sun elevation must be in (0, 90] deg");
+  for (double v : colour_matrix) {
+    if (!std::isfinite(v) || std::abs(v) > 4)
+      return absl::InvalidArgumentError("colour_matrix entries must be finite, |v| <= 4");
+  }
   return absl::OkStatus();
 }
 
@@ -30,7 +38,33 @@ AppearanceOptions AppearanceOptions::FlightDefaults() {
   return a;
 }
 
+AppearanceOptions AppearanceOptions::Strong() {
+  AppearanceOptions a;
+  a.season = 1.0;
+  a.gain = 0.78;
+  a.gamma = 1.3;
+  // A sensor with broader, overlapping colour filters (desaturated, green-shifted).
+  a.colour_matrix = {0.70, 0.25, 0.05,  //
+                     0.10, 0.80, 0.10,  //
+                     0.05, 0.30, 0.65};
+  a.red_gain = 1.08;
+  a.blue_gain = 0.9;
+  a.blur_sigma_px = 0.8;
+  a.noise_sigma = 4.0;
+  a.jpeg_quality = 80;
+  a.sun_azimuth_deg = 250;
+  a.sun_elevation_deg = 28;
+  a.shadow_strength = 0.55;
+  return a;
+}
+
 void ApplyPostEffects(const AppearanceOptions& o, Rng& rng, cv::Mat* image) {
+  const std::array<double, 9> identity = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+  if (o.colour_matrix != identity) {
+    cv::Matx33f m;
+    for (int i = 0; i < 9; ++i) m.val[i] = static_cast<float>(o.colour_matrix[i]);
+    cv::transform(*image, *image, m);  // saturating per channel
+  }
   cv::Mat lut(1, 256, CV_8UC3);
   const double gains[3] = {o.blue_gain, o.green_gain, o.red_gain};
   for (int i = 0; i < 256; ++i) {

@@ -97,7 +97,11 @@ std::string FlightJson(const FlightOptions& o, const ProfileInfo& info, int fram
                      {"red_gain", a.red_gain},
                      {"blur_sigma_px", a.blur_sigma_px},
                      {"noise_sigma", a.noise_sigma},
-                     {"jpeg_quality", a.jpeg_quality}};
+                     {"jpeg_quality", a.jpeg_quality},
+                     {"colour_matrix", a.colour_matrix},
+                     {"sun_azimuth_deg", a.sun_azimuth_deg},
+                     {"sun_elevation_deg", a.sun_elevation_deg},
+                     {"shadow_strength", a.shadow_strength}};
   j["detections"] = {{"box_sigma_px", o.detections.box_sigma_px},
                      {"miss_probability", o.detections.miss_probability},
                      {"false_positives_per_frame", o.detections.false_positives_per_frame}};
@@ -125,7 +129,11 @@ absl::Status RunFlight(const World& w, const FlightOptions& o) {
   for (const FlightPose& p : poses) { truth.push_back(p.enu_from_cam); times.push_back(p.t_s); }
   const VoTrack vo = SimulateVo(truth, o.vo, vo_rng);
   // Ground texture margin: oblique views at the edges see beyond the world.
-  Scene scene(w, GroundStyle{o.appearance.season}, w.options.gsd_m, 100, o.render);
+  GroundStyle style;
+  style.season = o.appearance.season;
+  style.sun = {o.appearance.sun_azimuth_deg, o.appearance.sun_elevation_deg,
+               o.appearance.shadow_strength};
+  Scene scene(w, style, w.options.gsd_m, 100, o.render);
   RenderOptions ro;
   ro.supersample = o.supersample;
   std::unique_ptr<Renderer> renderer;

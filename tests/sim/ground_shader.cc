@@ -160,7 +160,116 @@ cv::Vec3f BlockSurface(const World& w, const Block& blk, const Eigen::Vector2d& 
   return Mix(crop, Grass(c.x(), c.y(), season, seed), 0.3) * static_cast<float>(furrow);
 }
 
+// Tree density of the surface at a city point (0 where no trees grow).
+double TreeDensityAt(const World& w, const Eigen::Vector2d& c) {
+  const Block* blk = w.BlockAt(c);
+  if (blk == nullptr) return 0;
+  if (blk->type == BlockType::kPark) return 0.55;
+  if (blk->type != BlockType::kBuildings) return 0;
+  for (int bi : blk->buildings) {
+    const Building& b = w.buildings[bi];
+    if (c.x() >= b.min_city.x() && c.x() <= b.max_city.x() && c.y() >= b.min_city.y() &&
+        c.y() <= b.max_city.y())
+      return 0;
+  }
+  return 0.25;
+}
+
+// Entry distance of the horizontal ray c + t * d (t >= 0) into an axis-aligned box, or < 0.
+double RayBoxEntry(const Eigen::Vector2d& c, const Eigen::Vector2d& d, const Eigen::Vector2d& lo,
+                   const Eigen::Vector2d& hi) {
+  double t0 = 0, t1 = 1e30;
+  for (int k = 0; k < 2; ++k) {
+    if (std::abs(d[k]) < 1e-12) {
+      if (c[k] < lo[k] || c[k] > hi[k]) return -1;
+      continue;
+    }
+    double a = (lo[k] - c[k]) / d[k], b = (hi[k] - c[k]) / d[k];
+    if (a > b) std::swap(a, b);
+    t0 = std::max(t0, a);
+    t1 = std::min(t1, b);
+    if (t0 > t1) return -1;
+  }
+  return t0;
+}
+
 }  // namespace
+
+GroundStyle ReferenceStyle(const WorldOptions& o) {
+  GroundStyle style;
+  style.season = 0;
+  style.sun = {o.reference_sun_azimuth_deg, o.reference_sun_elevation_deg,
+               o.reference_shadow_strength};
+  return style;
+}
+
+namespace {
+
+// Shared set-up of the shadow tests: the point in the city frame, the horizontal direction
+// towards the sun there (the city frame is a rotation of ENU), tan(elevation), and whether the
+// point is a roof top (roofs are lit).
+struct ShadowRay {
+  Eigen::Vector2d c, d;
+  double tan_el = 1;
+  bool roof = false;
+};
+
+ShadowRay MakeShadowRay(const World& w, double east, double north, const SunLight& sun) {
+  ShadowRay r;
+  const double az = sun.azimuth_deg * M_PI / 180;
+  r.tan_el = std::tan(std::clamp(sun.elevation_deg, 1.0, 90.0) * M_PI / 180);
+  r.c = w.ToCity({east, north});
+  r.d = w.ToCity({std::sin(az), std::cos(az)});
+  if (const Block* here = w.BlockAt(r.c)) {
+    for (int bi : here->buildings) {
+      const Building& b = w.buildings[bi];
+      if (r.c.x() >= b.min_city.x() && r.c.x() <= b.max_city.x() && r.c.y() >= b.min_city.y() &&
+          r.c.y() <= b.max_city.y())
+        r.roof = true;
+    }
+  }
+  return r;
+}
+
+bool BuildingShadow(const World& w, const ShadowRay& r) {
+  // Buildings of the blocks the ray crosses within the reach of a 40 m wall's shadow.
+  const double reach = std::min(120.0, 40.0 / r.tan_el);
+  const Block* last = nullptr;
+  for (double s = 0; s <= reach; s += 0.5) {
+    const Block* blk = w.BlockAt(r.c + s * r.d);
+    if (blk == nullptr || blk == last) continue;
+    last = blk;
+    for (int bi : blk->buildings) {
+      const Building& b = w.buildings[bi];
+      const double t = RayBoxEntry(r.c, r.d, b.min_city, b.max_city);
+      if (t >= 0 && t * r.tan_el < b.height_m) return true;
+    }
+  }
+  return false;
+}
+
+}  // namespace
+
+bool InBuildingShadow(const World& w, double east, double north, const SunLight& sun) {
+  if (sun.shadow_strength <= 0) return false;
+  const ShadowRay r = MakeShadowRay(w, east, north, sun);
+  return !r.roof && BuildingShadow(w, r);
+}
+
+bool InShadow(const World& w, double east, double north, const SunLight& sun) {
+  if (sun.shadow_strength <= 0) return false;
+  const ShadowRay r = MakeShadowRay(w, east, north, sun);
+  if (r.roof) return false;
+  cv::Vec3f unused;
+  const uint64_t seed = w.options.seed * 7919 + 1;
+  const double density_here = TreeDensityAt(w, r.c);
+  if (density_here > 0 && Tree(r.c.x(), r.c.y(), 0, seed, density_here, &unused)) return false;
+  if (BuildingShadow(w, r)) return true;
+  // Tree canopies: the disc at 7 m, cast along the sun direction.
+  const Eigen::Vector2d canopy = r.c + (7.0 / r.tan_el) * r.d;
+  const double density = TreeDensityAt(w, canopy);
+  return density > 0 && Tree(canopy.x(), canopy.y(), 0, seed, density, &unused);
+}
 
 cv::Vec3f ShadeGround(const World& w, double east, double north, const GroundStyle& style) {
   const uint64_t seed = w.options.seed * 7919 + 1;
@@ -229,6 +338,11 @@ cv::Vec3f ShadeGround(const World& w, double east, double north, const GroundSty
   }
   const double grain = 0.93 + 0.14 * ValueNoise(c.x() * 1.7, c.y() * 1.7, seed + 90);
   out *= static_cast<float>(grain);
+  if (InShadow(w, east, north, style.sun)) {
+    // Shadowed ground keeps the sky's bluish light.
+    const float k = static_cast<float>(1 - style.sun.shadow_strength);
+    out = cv::Vec3f(out[0] * std::min(1.f, k * 1.15f), out[1] * k, out[2] * k * 0.92f);
+  }
   for (int k = 0; k < 3; ++k) out[k] = std::clamp(out[k], 0.f, 255.f);
   return out;
 }

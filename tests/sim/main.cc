@@ -83,7 +83,7 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
 
   WorldOptions world;
-  std::string world_out, origin;
+  std::string world_out, origin, reference_sun;
   CLI::App* world_cmd = app.add_subcommand("world", "Generate a world directory");
   world_cmd->add_option("--seed", world.seed, "World seed")->required();
   world_cmd->add_option("--out", world_out, "Output directory WDIR")->required();
@@ -98,6 +98,9 @@ int main(int argc, char** argv) {
   world_cmd->add_option("--streetview-spacing-m", world.streetview_spacing_m,
                         "Street-view image spacing, metres (0 = none)")
       ->capture_default_str();
+  world_cmd->add_option("--reference-sun", reference_sun,
+                        "Reference-time sunlight AZIMUTH_DEG,ELEVATION_DEG,SHADOW_STRENGTH "
+                        "(cast shadows in the ortho; default none)");
   world_cmd->add_option("--reference-removed", world.reference_vehicles_removed,
                         "Fraction of parked cars absent at reference time")
       ->capture_default_str();
@@ -105,6 +108,7 @@ int main(int argc, char** argv) {
   FlightOptions flight;
   Overrides overrides;
   bool no_images = false, no_appearance_gap = false;
+  std::string appearance_gap = "default";
   std::vector<std::string> denied;
   CLI::App* flight_cmd = app.add_subcommand("flight", "Fly a profile over a world directory");
   flight_cmd->add_option("--world", flight.world_dir, "World directory WDIR")->required();
@@ -134,6 +138,11 @@ int main(int argc, char** argv) {
   overrides.Add(flight_cmd, "--jpeg-quality", &flight.appearance.jpeg_quality, "JPEG quality");
   flight_cmd->add_flag("--no-appearance-gap", no_appearance_gap,
                        "Keyframes look like the reference (no season / light / camera gap)");
+  flight_cmd
+      ->add_option("--appearance-gap", appearance_gap,
+                   "none (= --no-appearance-gap) | default (autumn, darker, warmer) | strong "
+                   "(late autumn, another sensor's colours, evening shadows, underexposed)")
+      ->check(CLI::IsMember({"none", "default", "strong"}));
   overrides.Add(flight_cmd, "--map-points", &flight.map_points_per_frame,
                 "VO map points per keyframe");
 
@@ -154,6 +163,16 @@ int main(int argc, char** argv) {
                                        "--origin wants LAT,LON[,HEIGHT], got '" + origin + "'");
       }
     }
+    if (!reference_sun.empty()) {
+      std::vector<std::string> parts = absl::StrSplit(reference_sun, ',');
+      if (parts.size() != 3 || !absl::SimpleAtod(parts[0], &world.reference_sun_azimuth_deg) ||
+          !absl::SimpleAtod(parts[1], &world.reference_sun_elevation_deg) ||
+          !absl::SimpleAtod(parts[2], &world.reference_shadow_strength)) {
+        return geoloc::cli::UsageError(
+            std::cerr, kProgram,
+            "--reference-sun wants AZIMUTH_DEG,ELEVATION_DEG,STRENGTH, got '" + reference_sun + "'");
+      }
+    }
     if (absl::Status s = world.Validate(); !s.ok()) {
       return geoloc::cli::UsageError(std::cerr, kProgram, s.message());
     }
@@ -161,7 +180,11 @@ int main(int argc, char** argv) {
   }
 
   geoloc::sim::ApplyProfileDefaults(&flight);
-  if (no_appearance_gap) flight.appearance = geoloc::sim::AppearanceOptions();
+  if (no_appearance_gap || appearance_gap == "none") {
+    flight.appearance = geoloc::sim::AppearanceOptions();
+  } else if (appearance_gap == "strong") {
+    flight.appearance = geoloc::sim::AppearanceOptions::Strong();
+  }
   overrides.Apply();
   flight.render = !no_images;
   if (!denied.empty()) flight.gnss.denied.clear();

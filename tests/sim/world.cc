@@ -17,6 +17,10 @@ absl::Status WorldOptions::Validate() const {
   if (!(relief_m >= 0 && relief_m <= 50))
     return absl::InvalidArgumentError("relief_m must be in [0, 50]");
   if (streetview_spacing_m < 0) return absl::InvalidArgumentError("streetview_spacing_m < 0");
+  if (!(reference_shadow_strength >= 0 && reference_shadow_strength < 1))
+    return absl::InvalidArgumentError("reference shadow strength must be in [0, 1)");
+  if (!(reference_sun_elevation_deg > 0 && reference_sun_elevation_deg <= 90))
+    return absl::InvalidArgumentError("reference sun elevation must be in (0, 90] deg");
   return ValidateGeodetic(origin);
 }
 

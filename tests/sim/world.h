@@ -25,6 +25,9 @@ struct WorldOptions {
   double relief_m = 2.0;  // terrain amplitude (0 = flat ENU plane)
   double streetview_spacing_m = 40;  // 0 = no street-view images
   double reference_vehicles_removed = 0.3;  // fraction of parked cars absent at reference time
+  // Sunlight when the reference (ortho, street views) was captured; strength 0 = no shadows.
+  double reference_sun_azimuth_deg = 180, reference_sun_elevation_deg = 45;
+  double reference_shadow_strength = 0;
 
   absl::Status Validate() const;
 };

@@ -111,7 +111,10 @@ std::string WorldJson(const World& w, const UtmBox& ortho, int tile_px, const Ut
                     {"origin_height_m", o.origin.height_m},
                     {"relief_m", o.relief_m},
                     {"streetview_spacing_m", o.streetview_spacing_m},
-                    {"reference_vehicles_removed", o.reference_vehicles_removed}};
+                    {"reference_vehicles_removed", o.reference_vehicles_removed},
+                    {"reference_sun_azimuth_deg", o.reference_sun_azimuth_deg},
+                    {"reference_sun_elevation_deg", o.reference_sun_elevation_deg},
+                    {"reference_shadow_strength", o.reference_shadow_strength}};
   j["origin"] = {{"latitude_deg", o.origin.latitude_deg},
                  {"longitude_deg", o.origin.longitude_deg},
                  {"height_m", o.origin.height_m}};
@@ -223,7 +226,7 @@ double SurfaceZ(const World& w, const Eigen::Vector2d& p) {
 
 absl::Status WriteStreetView(const World& w, const fs::path& dir, const WorldWriteOptions& o) {
   fs::create_directories(dir / "streetview");
-  Scene scene(w, GroundStyle{0.0}, w.options.gsd_m, 60);
+  Scene scene(w, ReferenceStyle(w.options), w.options.gsd_m, 60);
   scene.SetVehicles(0, /*reference=*/true);
   CameraModel cam;
   cam.width = o.streetview_width;
@@ -281,6 +284,7 @@ absl::Status WriteWorld(const World& w, const std::string& dir_str, const WorldW
   const UtmBox box = UtmBounds(w, 0, w.options.gsd_m);
   const UtmPixelToEnu to_enu(w, box.min_e, box.max_n, box.gsd, box.width, box.height);
   cv::Mat mosaic(box.height, box.width, CV_8UC3);
+  const GroundStyle reference_style = ReferenceStyle(w.options);
   {
     const int threads = std::max(1u, std::thread::hardware_concurrency());
     std::vector<std::thread> pool;
@@ -290,7 +294,7 @@ absl::Status WriteWorld(const World& w, const std::string& dir_str, const WorldW
           cv::Vec3b* row = mosaic.ptr<cv::Vec3b>(r);
           for (int c = 0; c < box.width; ++c) {
             const Eigen::Vector2d p = to_enu.At(c + 0.5, r + 0.5);
-            const cv::Vec3f v = ShadeGround(w, p.x(), p.y(), GroundStyle{0.0});
+            const cv::Vec3f v = ShadeGround(w, p.x(), p.y(), reference_style);
             row[c] = cv::Vec3b(cv::saturate_cast<uchar>(v[0]), cv::saturate_cast<uchar>(v[1]),
                                cv::saturate_cast<uchar>(v[2]));
           }
@@ -391,6 +395,10 @@ absl::StatusOr<WorldOptions> ReadWorldOptions(const std::string& world_dir) {
     o.relief_m = g.at("relief_m").get<double>();
     o.streetview_spacing_m = g.at("streetview_spacing_m").get<double>();
     o.reference_vehicles_removed = g.at("reference_vehicles_removed").get<double>();
+    // Worlds written before shadows existed have none.
+    o.reference_sun_azimuth_deg = g.value("reference_sun_azimuth_deg", 180.0);
+    o.reference_sun_elevation_deg = g.value("reference_sun_elevation_deg", 45.0);
+    o.reference_shadow_strength = g.value("reference_shadow_strength", 0.0);
     GEOLOC_RETURN_IF_ERROR(o.Validate());
     return o;
   } catch (const Json::exception& e) {
