@@ -65,7 +65,7 @@ geoloc_add_library(NAME db
 # Importers of reference rasters (GDAL), used by geoloc-map import-*.
 geoloc_add_library(NAME importers
   SRCS importers/gdal_raster.cc importers/ortho_importer.cc importers/xyz_importer.cc
-    importers/landmark_importer.cc
+    importers/landmark_importer.cc importers/streetview_importer.cc
   PUBLIC_LINK_LIBS geoloc::db geoloc::geo geoloc::image opencv_core absl::status
     absl::statusor
   PRIVATE_LINK_LIBS GDAL::GDAL geoloc::util opencv_imgproc opencv_imgcodecs absl::strings
@@ -90,6 +90,8 @@ geoloc_add_test(NAME db/ortho_importer SRCS importers/ortho_importer_test.cc
   LABELS slow realdata)
 geoloc_add_test(NAME db/landmark_importer SRCS importers/landmark_importer_test.cc
   LINK_LIBS geoloc::importers geoloc::db geoloc::testing GDAL::GDAL opencv_imgcodecs)
+geoloc_add_test(NAME db/streetview_importer SRCS importers/streetview_importer_test.cc
+  LINK_LIBS geoloc::importers geoloc::db geoloc::map_cli opencv_imgcodecs opencv_imgproc)
 geoloc_add_test(NAME db/map_cli SRCS map_cli_test.cc
   LINK_LIBS geoloc::map_cli nlohmann_json::nlohmann_json LABELS process)
 geoloc_add_test(NAME db/map_cli_import SRCS map_cli_import_test.cc

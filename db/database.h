@@ -41,6 +41,10 @@ class ReferenceBatch {
   // with `prefix` (non-empty, compared byte for byte); returns how many were deleted.
   virtual absl::StatusOr<int> DeleteOrthoTilesByPrefix(const std::string& prefix) = 0;
   virtual absl::StatusOr<int> DeleteDemTilesByPrefix(const std::string& prefix) = 0;
+  // As Database::InsertStreetView, inside the batch; and the deletion of every street view
+  // (with its footprint and features) whose name starts with `prefix` (idempotent re-import).
+  virtual absl::StatusOr<int64_t> InsertStreetView(const StreetViewRecord& view) = 0;
+  virtual absl::StatusOr<int> DeleteStreetViewsByPrefix(const std::string& prefix) = 0;
   virtual absl::Status Commit() = 0;
 };
 

@@ -47,6 +47,7 @@ const char* CommandName(MapCliArgs::Command command) {
     case MapCliArgs::Command::kImportDem: return "import-dem";
     case MapCliArgs::Command::kImportLandmarks: return "import-landmarks";
     case MapCliArgs::Command::kImportMarkers: return "import-markers";
+    case MapCliArgs::Command::kImportStreetView: return "import-streetview";
     default: return "help";
   }
 }
@@ -374,6 +375,28 @@ MapCliApp::MapCliApp(MapCliArgs* p) {
                           "flat on the ground, x east, y north)",
                           MapCliArgs::Command::kImportMarkers);
   markers->add_option("FILES", p->inputs, "Marker CSV files")->required();
+
+  CLI::App* streetview = add(
+      "import-streetview",
+      "Geotagged street-level images (seed 000) from CSV: image (or name), lat, lon, h (WGS84 "
+      "ellipsoidal), qw,qx,qy,qz (enu_from_cam) or heading_deg [pitch_deg roll_deg], optional "
+      "fx,fy,cx,cy; the simulator's streetview.csv works as is. SIFT features and footprints "
+      "stored; re-importing a source replaces it",
+      MapCliArgs::Command::kImportStreetView);
+  streetview->add_option("FILES", p->inputs, "Street-view CSV files")->required();
+  streetview->add_option("--name", p->source_name,
+                         "Source name, the prefix of the views' names (default: the CSV's stem; "
+                         "one input only)")
+      ->check([](const std::string& v) { return v.empty() ? "--name is empty" : ""; });
+  streetview->add_option("--max-features", p->max_features,
+                         "SIFT features per image (default 3000)")
+      ->check(CLI::PositiveNumber);
+  streetview->add_option("--view-range-m", p->view_range_m,
+                         "Footprint depth along the view, metres (default 60)")
+      ->check(CLI::PositiveNumber);
+  streetview->add_option("--hfov-deg", p->hfov_deg,
+                         "Horizontal field of view of rows without fx (default 60)")
+      ->check(CLI::Range(1.0, 179.0));
   cli::AddVersionFlags(app);
 }
 
@@ -456,6 +479,7 @@ int RunMapCli(const std::vector<std::string>& args, std::ostream& out, std::ostr
     case MapCliArgs::Command::kImportDem:
     case MapCliArgs::Command::kImportLandmarks:
     case MapCliArgs::Command::kImportMarkers:
+    case MapCliArgs::Command::kImportStreetView:
       status = RunMapImport(parsed, out);
       break;
   }

@@ -22,7 +22,7 @@ inline constexpr int kExitUsage = cli::kExitUsage;
 struct MapCliArgs {
   enum class Command {
     kHelp, kInit, kInfo, kSessions, kImportOrtho, kImportWorldFile, kImportXyz, kImportDem,
-    kImportLandmarks, kImportMarkers
+    kImportLandmarks, kImportMarkers, kImportStreetView
   };
   Command command = Command::kHelp;
   std::string map_path;
@@ -48,6 +48,9 @@ struct MapCliArgs {
   std::vector<std::string> gcp_files;
   double max_residual_px = -1;         // -1: the importer's default
   std::optional<double> gcp_height_m;  // GeoTIFF GCP height (WGS84 ellipsoidal)
+  // import-streetview: street-view CSVs (--name = the source prefix, one input only).
+  double view_range_m = -1;     // footprint depth; -1: the importer's default
+  double hfov_deg = -1;         // intrinsics of rows without fx; -1: the importer's default
 };
 
 // Parses argv without the program name; command kHelp when help or the version was asked for.

@@ -15,6 +15,7 @@
 #include "common/util/status_macros.h"
 #include "db/importers/landmark_importer.h"
 #include "db/importers/ortho_importer.h"
+#include "db/importers/streetview_importer.h"
 #include "db/map_cli.h"
 #include "db/sqlite_database.h"
 
@@ -126,6 +127,31 @@ absl::Status RunMapImport(const MapCliArgs& args, std::ostream& out) {
         (void)id;
       }
       out << absl::StrFormat("imported %s: %d surveyed markers\n", input, records->size());
+    }
+    return db->Checkpoint();
+  }
+  if (args.command == MapCliArgs::Command::kImportStreetView) {
+    if (!args.source_name.empty() && args.inputs.size() != 1) {
+      return absl::InvalidArgumentError("import-streetview: --name needs exactly one input");
+    }
+    StreetViewImportOptions options;
+    options.source = args.source_name;
+    if (args.max_features > 0) options.features.max_features = args.max_features;
+    if (args.view_range_m > 0) options.view_range_m = args.view_range_m;
+    if (args.hfov_deg > 0) options.default_hfov_deg = args.hfov_deg;
+    for (const std::string& input : args.inputs) {
+      absl::StatusOr<StreetViewImportReport> r =
+          ImportStreetViewCsv(db.get(), frame, input, options);
+      if (!r.ok()) {
+        return absl::Status(r.status().code(),
+                            absl::StrFormat("%s: %s (map unchanged by this input)", input,
+                                            r.status().message()));
+      }
+      out << absl::StrFormat(
+          "imported %s as source \"%s\": %d street views (%d replaced), %d SIFT features, "
+          "ENU [%.1f, %.1f] x [%.1f, %.1f]\n",
+          input, r->source, r->imported, r->replaced, r->features, r->coverage.min_east_m,
+          r->coverage.max_east_m, r->coverage.min_north_m, r->coverage.max_north_m);
     }
     return db->Checkpoint();
   }

@@ -102,6 +102,7 @@ class SqliteDatabase : public Database {
   // Helpers called with mutex_ held (the batch calls the Locked inserts inside its transaction;
   // their own Transaction nests as a SAVEPOINT there).
   absl::StatusOr<int64_t> InsertOrthoTileLocked(const OrthoTileRecord& tile);
+  absl::StatusOr<int64_t> InsertStreetViewLocked(const StreetViewRecord& view);
   absl::Status InsertFeaturesLocked(const FeatureRecord& features);
   absl::StatusOr<int64_t> InsertDemTileLocked(const DemTileRecord& tile);
   absl::Status InsertFootprintLocked(ReferenceKind kind, int64_t reference_id,

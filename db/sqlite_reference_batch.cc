@@ -43,6 +43,13 @@ class SqliteReferenceBatch : public ReferenceBatch {
   absl::StatusOr<int> DeleteDemTilesByPrefix(const std::string& prefix) override {
     return DeleteByPrefix("dem_tiles", prefix);
   }
+  absl::StatusOr<int64_t> InsertStreetView(const StreetViewRecord& view) override {
+    GEOLOC_RETURN_IF_ERROR(CheckOpen());
+    return db_->InsertStreetViewLocked(view);
+  }
+  absl::StatusOr<int> DeleteStreetViewsByPrefix(const std::string& prefix) override {
+    return DeleteByPrefix("street_views", prefix);
+  }
   absl::Status Commit() override {
     GEOLOC_RETURN_IF_ERROR(CheckOpen());
     GEOLOC_RETURN_IF_ERROR(transaction_.Commit());

@@ -73,6 +73,14 @@ absl::StatusOr<OrthoTileRecord> SqliteDatabase::GetOrthoTile(int64_t id) {
 }
 
 absl::StatusOr<int64_t> SqliteDatabase::InsertStreetView(const StreetViewRecord& view) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  GEOLOC_ASSIGN_OR_RETURN(Transaction transaction, Transaction::Begin(db_));
+  GEOLOC_ASSIGN_OR_RETURN(const int64_t id, InsertStreetViewLocked(view));
+  GEOLOC_RETURN_IF_ERROR(transaction.Commit());
+  return id;
+}
+
+absl::StatusOr<int64_t> SqliteDatabase::InsertStreetViewLocked(const StreetViewRecord& view) {
   GEOLOC_RETURN_IF_ERROR(CheckNonEmpty(view.name, "street view name"));
   GEOLOC_RETURN_IF_ERROR(
       internal::CheckGeodetic(view.latitude_deg, view.longitude_deg, view.height_m,
@@ -81,8 +89,6 @@ absl::StatusOr<int64_t> SqliteDatabase::InsertStreetView(const StreetViewRecord&
   const double intrinsics[4] = {view.fx_px, view.fy_px, view.cx_px, view.cy_px};
   GEOLOC_RETURN_IF_ERROR(internal::CheckFinite(intrinsics, 4, "street view intrinsics"));
   GEOLOC_RETURN_IF_ERROR(internal::CheckEnuBox(view.footprint, "street view footprint"));
-  std::lock_guard<std::mutex> lock(mutex_);
-  GEOLOC_ASSIGN_OR_RETURN(Transaction transaction, Transaction::Begin(db_));
   GEOLOC_ASSIGN_OR_RETURN(Statement insert, Statement::Prepare(db_,
       "INSERT INTO street_views (name, latitude_deg, longitude_deg, height_m, q_w, q_x, q_y, q_z,"
       " fx_px, fy_px, cx_px, cy_px, width_px, height_px, image)"
@@ -99,7 +105,6 @@ absl::StatusOr<int64_t> SqliteDatabase::InsertStreetView(const StreetViewRecord&
                              .Run());
   int64_t id = sqlite3_last_insert_rowid(db_);
   GEOLOC_RETURN_IF_ERROR(InsertFootprintLocked(ReferenceKind::kStreetView, id, view.footprint));
-  GEOLOC_RETURN_IF_ERROR(transaction.Commit());
   return id;
 }
 

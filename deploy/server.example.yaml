@@ -343,3 +343,7 @@ marker:
     max_reprojection_px: 3
     # Smaller detections are dropped
     min_side_px: 8
+
+streetview:
+  # Place recognition against the map's street views (seed 000) -> rotation + ray fixes; loads every street view's features at start
+  enabled: true

@@ -1,6 +1,6 @@
 geoloc_add_library(NAME server
   SRCS server_options.cc validation.cc map_context.cc pose_convert.cc engine_adapter.cc session.cc fly_reactor.cc services.cc server.cc server_stats.cc admission.cc auth.cc
-  PUBLIC_LINK_LIBS geoloc::proto geoloc::db geoloc::geo geoloc::fusion geoloc::localization geoloc::ortho_engine geoloc::landmark_engine geoloc::marker_engine geoloc::engine_core geoloc::logging geoloc::util gRPC::grpc++
+  PUBLIC_LINK_LIBS geoloc::proto geoloc::db geoloc::geo geoloc::fusion geoloc::localization geoloc::ortho_engine geoloc::landmark_engine geoloc::marker_engine geoloc::streetview_engine geoloc::engine_core geoloc::logging geoloc::util gRPC::grpc++
   PRIVATE_LINK_LIBS geoloc::image gRPC::grpc++_reflection yaml-cpp absl::str_format)
 geoloc_add_executable(NAME geoloc-server SRCS server_main.cc LINK_LIBS geoloc::server)
 

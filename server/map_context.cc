@@ -38,6 +38,16 @@ absl::Status EnableMarkerEngine(MapContext* map, const MarkerEngineOptions& opti
   return absl::OkStatus();
 }
 
+absl::Status EnableStreetViewEngine(MapContext* map, const StreetViewEngineOptions& options) {
+  GEOLOC_RETURN_IF_ERROR(options.Validate());
+  GEOLOC_ASSIGN_OR_RETURN(ReferenceCounts counts, map->db->CountReferences());
+  if (counts.street_views == 0) return absl::OkStatus();
+  GEOLOC_ASSIGN_OR_RETURN(std::unique_ptr<StreetViewEngine> engine,
+                          StreetViewEngine::Create(map->db, options));
+  map->engines.push_back(std::move(engine));
+  return absl::OkStatus();
+}
+
 absl::StatusOr<v1::MapInfo> BuildMapInfo(const MapContext& map) {
   v1::MapInfo info;
   info.set_map_id(map.meta.map_id);

@@ -10,6 +10,7 @@
 #include "engine/core/engine.h"
 #include "engine/localization/landmarks/landmark_engine.h"
 #include "engine/localization/markers/marker_engine.h"
+#include "engine/localization/streetview/streetview_engine.h"
 #include "engine/localization/ortho_registrar.h"
 #include "db/database.h"
 #include "geoloc/v1/localization.pb.h"
@@ -41,6 +42,11 @@ absl::Status EnableLandmarkEngine(MapContext* map, const LandmarkEngineOptions& 
 // Appends the surveyed-marker engine (seed 002's known markers) over the map's store; it runs
 // only where the map holds markers. INVALID_ARGUMENT when the options do not validate.
 absl::Status EnableMarkerEngine(MapContext* map, const MarkerEngineOptions& options);
+
+// Appends the street-view engine (seed 000) when the map holds street views (loads their
+// stored features and builds the FLANN index; nothing when there are none). INVALID_ARGUMENT
+// for bad options, FAILED_PRECONDITION for street views without stored SIFT features.
+absl::Status EnableStreetViewEngine(MapContext* map, const StreetViewEngineOptions& options);
 
 // Fresh MapInfo: metadata, counts per kind and coverage boxes (queried from the store).
 absl::StatusOr<v1::MapInfo> BuildMapInfo(const MapContext& map);

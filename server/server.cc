@@ -86,6 +86,9 @@ absl::Status GeolocServer::Start() {
     GEOLOC_RETURN_IF_ERROR(EnableLandmarkEngine(map_.get(), options_.landmark));
   }
   if (options_.enable_marker) GEOLOC_RETURN_IF_ERROR(EnableMarkerEngine(map_.get(), options_.marker));
+  if (options_.enable_streetview) {
+    GEOLOC_RETURN_IF_ERROR(EnableStreetViewEngine(map_.get(), StreetViewEngineOptions()));
+  }
   GEOLOC_ASSIGN_OR_RETURN(std::shared_ptr<grpc::ServerCredentials> credentials,
                           Credentials(options_));
   GEOLOC_ASSIGN_OR_RETURN(Authenticator auth,

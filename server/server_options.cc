@@ -494,6 +494,11 @@ std::vector<ServerOption> BuildOptionList() {
   GEOLOC_OPTION(r, marker.survey_rotation_sigma_deg, "Surveyed marker orientation 1-sigma");
   GEOLOC_OPTION(r, marker.detector.max_reprojection_px, "Largest corner RMS of a pose");
   GEOLOC_OPTION(r, marker.detector.min_side_px, "Smaller detections are dropped");
+  r.Group("Street views (engine/localization/streetview/streetview_engine.h)");
+  r.Add("streetview.enabled", [](ServerOptions& o) -> auto& { return o.enable_streetview; },
+        "Place recognition against the map's street views (seed 000) -> rotation + ray fixes; "
+        "loads every street view's features at start",
+        "--streetview-enabled,!--no-streetview");
   return r.Take();
 }
 

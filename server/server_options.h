@@ -51,6 +51,7 @@ struct ServerOptions {
   bool enable_landmark = true;             // landmark recognition (runs where the map has some)
   LandmarkEngineOptions landmark;          // landmark.*
   bool enable_marker = true;               // surveyed ArUco markers (where the map has some)
+  bool enable_streetview = true;           // street-view place recognition (where the map has some)
   MarkerEngineOptions marker;              // marker.*
 
   // OK when every value is in range; INVALID_ARGUMENT naming the first bad one.

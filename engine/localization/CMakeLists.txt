@@ -50,5 +50,6 @@ endif()
 # Engines of their own folders.
 add_subdirectory(markers)
 add_subdirectory(landmarks)
+add_subdirectory(streetview)
 geoloc_add_test(NAME localization/rendered_reference_cache SRCS rendered_reference_cache_test.cc
   LINK_LIBS geoloc::localization geoloc::testing geoloc::db)

@@ -1,0 +1,161 @@
+// StreetViewEngine over a real SQLite map filled by the street-view importer: six facades'
+// street views 40 m apart along a street, all looking north; the keyframe is taken from 6 m
+// above and 3 m east of one of them, pitched down 20 deg, of a two-depth scene. The engine
+// must recognize that street view and return the camera rotation and a position on the ray
+// from the street view (placed by the prior) close to the truth; without the right street
+// view in reach it must refuse.
+#include "engine/localization/streetview/streetview_engine.h"
+
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+
+#include "absl/strings/str_format.h"
+#include "db/importers/streetview_importer.h"
+#include "db/sqlite_database.h"
+#include "engine/localization/streetview/streetview_scene_test_util.h"
+
+namespace geoloc {
+namespace {
+
+namespace fs = std::filesystem;
+namespace svt = streetview::testing;
+
+const GeodeticPoint kOrigin{55.70, 13.19, 40.0};
+// Looking north, level: camera x = east, y = down, z = north.
+const Eigen::Matrix3d kEnuFromSv = (Eigen::Matrix3d() << 1, 0, 0, 0, 0, 1, 0, -1, 0).finished();
+
+class StreetViewEngineTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::path(::testing::TempDir()) / ("streetview_engine_" + std::to_string(::getpid()));
+    fs::create_directories(dir_);
+    db_ = std::move(*SqliteDatabase::Open(":memory:", {}));
+    MapMeta meta;
+    meta.origin_latitude_deg = kOrigin.latitude_deg;
+    meta.origin_longitude_deg = kOrigin.longitude_deg;
+    meta.origin_height_m = kOrigin.height_m;
+    meta.crs = "EPSG:32633";
+    ASSERT_TRUE(db_->InitMap(meta).ok());
+    std::string csv = "image,lat,lon,h,qw,qx,qy,qz,fx,fy,cx,cy\n";
+    const Eigen::Quaterniond q(kEnuFromSv);
+    const cv::Matx33d K = svt::TestK();
+    for (int i = 0; i < 6; ++i) {
+      cv::imwrite((dir_ / absl::StrFormat("sv_%d.png", i)).string(), svt::Facade(i));
+      const GeodeticPoint g = frame_.ToGeodetic(SvPosition(i));
+      csv += absl::StrFormat("sv_%d.png,%.10f,%.10f,%.4f,%.12f,%.12f,%.12f,%.12f,%g,%g,%g,%g\n", i,
+                             g.latitude_deg, g.longitude_deg, g.height_m, q.w(), q.x(), q.y(),
+                             q.z(), K(0, 0), K(1, 1), K(0, 2), K(1, 2));
+    }
+    std::ofstream(dir_ / "street.csv") << csv;
+    auto report = ImportStreetViewCsv(db_.get(), frame_, (dir_ / "street.csv").string(),
+                                      StreetViewImportOptions());
+    ASSERT_TRUE(report.ok()) << report.status();
+    ASSERT_EQ(report->imported, 6);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  static Eigen::Vector3d SvPosition(int i) { return {40.0 * i, 0, 2}; }
+
+  // The keyframe seen from 3 m east, 6 m above street view `i`, pitched down 20 deg.
+  engine::KeyframeInput Keyframe(int i, Eigen::Vector3d* true_position, Eigen::Matrix3d* true_rot) {
+    const cv::Vec3d centre_in_sv(3, -6, 0);
+    const cv::Matx33d R = svt::PitchDown(20);
+    const cv::Mat image = svt::TwoPlaneQuery(svt::Facade(i), 20, 28, centre_in_sv, R, 5);
+    engine::KeyframeInput input;
+    input.image = std::make_shared<engine::KeyframeImage>(image);
+    input.camera.K = svt::TestK();
+    input.camera.width = 640;
+    input.camera.height = 480;
+    *true_position = SvPosition(i) + kEnuFromSv * Eigen::Vector3d(3, -6, 0);
+    Eigen::Matrix3d r;
+    for (int a = 0; a < 3; ++a) {
+      for (int b = 0; b < 3; ++b) r(a, b) = R(a, b);
+    }
+    *true_rot = kEnuFromSv * r.transpose();  // enu_from_query
+    return input;
+  }
+
+  fs::path dir_;
+  LocalFrame frame_{kOrigin};
+  std::unique_ptr<SqliteDatabase> db_;
+};
+
+TEST_F(StreetViewEngineTest, RecognizesTheStreetViewAndFixesThePose) {
+  auto engine = StreetViewEngine::Create(db_.get(), StreetViewEngineOptions());
+  ASSERT_TRUE(engine.ok()) << engine.status();
+  EXPECT_EQ((*engine)->street_views(), 6u);
+  Eigen::Vector3d truth;
+  Eigen::Matrix3d true_rot;
+  engine::KeyframeInput input = Keyframe(3, &truth, &true_rot);
+  engine::PositionPrior prior;
+  prior.position_in_enu = truth + Eigen::Vector3d(6, -4, 1);
+  prior.horizontal_sigma_m = 10;
+  input.position = prior;
+  auto has = (*engine)->HasDataNear(input);
+  ASSERT_TRUE(has.ok() && *has);
+  auto result = (*engine)->Localize(input);
+  ASSERT_TRUE(result.ok()) << result.status();
+  ASSERT_EQ(result->fixes.size(), 1u) << result->reason;
+  const engine::FixCandidate& fix = result->fixes[0];
+  EXPECT_EQ(fix.source, ReferenceKind::kStreetView);
+  auto ids = db_->QueryFootprints({119, 1, 121, 2}, ReferenceKind::kStreetView, 10);
+  ASSERT_TRUE(ids.ok());
+  // The street view at 120 m east is the 4th imported (ids in import order).
+  auto sv = db_->GetStreetView(fix.reference_id);
+  ASSERT_TRUE(sv.ok());
+  EXPECT_EQ(sv->name, "street/sv_3.png");
+  const Eigen::Matrix3d rot_err = fix.enu_from_cam.rotation.toRotationMatrix() * true_rot.transpose();
+  const double angle_deg = Eigen::AngleAxisd(rot_err).angle() * 180 / M_PI;
+  EXPECT_LT(angle_deg, 2.0) << fix.summary;
+  // On the ray (from the street view through the true centre): the component of the error
+  // across the ray is small; along it the prior's offset projects.
+  const Eigen::Vector3d ray = (truth - SvPosition(3)).normalized();
+  const Eigen::Vector3d err = fix.enu_from_cam.translation - truth;
+  const Eigen::Vector3d across = err - err.dot(ray) * ray;
+  EXPECT_LT(across.norm(), 1.0) << fix.summary;
+  EXPECT_NEAR(err.dot(ray), (prior.position_in_enu - truth).dot(ray), 1.5);
+  // The covariance is wide along the ray, tight across.
+  const Eigen::Matrix3d P = fix.covariance.topLeftCorner<3, 3>();
+  EXPECT_GT(ray.dot(P * ray), 900.0);
+  const Eigen::Vector3d side = ray.cross(Eigen::Vector3d::UnitZ()).normalized();
+  EXPECT_LT(side.dot(P * side), 25.0);
+  std::printf("%s (%.0f ms)\n", fix.summary.c_str(), result->elapsed_ms);
+}
+
+TEST_F(StreetViewEngineTest, GlobalModeAndRefusals) {
+  auto engine = StreetViewEngine::Create(db_.get(), StreetViewEngineOptions());
+  ASSERT_TRUE(engine.ok());
+  Eigen::Vector3d truth;
+  Eigen::Matrix3d true_rot;
+  engine::KeyframeInput input = Keyframe(1, &truth, &true_rot);
+  // No prior: the global mode finds it too.
+  auto global = (*engine)->Localize(input);
+  ASSERT_TRUE(global.ok());
+  ASSERT_EQ(global->fixes.size(), 1u) << global->reason;
+  EXPECT_EQ(db_->GetStreetView(global->fixes[0].reference_id)->name, "street/sv_1.png");
+  // A prior 150 m away: the right street view is out of reach; nothing wrong is accepted.
+  engine::PositionPrior far;
+  far.position_in_enu = truth + Eigen::Vector3d(150, 0, 0);
+  far.horizontal_sigma_m = 5;
+  input.position = far;
+  auto refused = (*engine)->Localize(input);
+  ASSERT_TRUE(refused.ok());
+  EXPECT_TRUE(refused->fixes.empty());
+  EXPECT_FALSE(refused->reason.empty());
+  // Global search off and no prior: HasDataNear says no.
+  StreetViewEngineOptions local;
+  local.global_search = false;
+  auto local_engine = StreetViewEngine::Create(db_.get(), local);
+  ASSERT_TRUE(local_engine.ok());
+  input.position.reset();
+  auto has = (*local_engine)->HasDataNear(input);
+  ASSERT_TRUE(has.ok());
+  EXPECT_FALSE(*has);
+}
+
+}  // namespace
+}  // namespace geoloc
