@@ -6,6 +6,9 @@ geoloc_add_library(NAME markers
     line_convergence.cc
     plane_alignment.cc
     marker_frames.cc
+    vo_path_correction.cc
+    marker_point_fusion.cc
+    marker_session.cc
   PUBLIC_LINK_LIBS geoloc::geometry geoloc::image geoloc::map geoloc::geo Eigen3::Eigen
     opencv_core opencv_aruco absl::status absl::statusor
   PRIVATE_LINK_LIBS opencv_imgproc opencv_calib3d absl::strings)
@@ -22,6 +25,12 @@ geoloc_add_test(NAME markers/line_convergence SRCS line_convergence_test.cc
   LINK_LIBS geoloc::markers)
 geoloc_add_test(NAME markers/plane_alignment SRCS plane_alignment_test.cc
   LINK_LIBS geoloc::markers)
+geoloc_add_test(NAME markers/vo_path_correction SRCS vo_path_correction_test.cc
+  LINK_LIBS geoloc::markers)
+geoloc_add_test(NAME markers/marker_point_fusion SRCS marker_point_fusion_test.cc
+  LINK_LIBS geoloc::markers)
+geoloc_add_test(NAME markers/marker_session SRCS marker_session_test.cc
+  LINK_LIBS geoloc::markers geoloc::marker_scene)
 geoloc_add_test(NAME markers/marker_frames SRCS marker_frames_test.cc
   LINK_LIBS geoloc::markers)
 # Detection + PnP on the OpenCV tutorial photos (../shared/data/aruco_opencv_tutorial);

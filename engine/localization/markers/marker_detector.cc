@@ -179,6 +179,12 @@ absl::Status MarkerDetectorOptions::Validate() const {
       threshold_window_step_px < 1) {
     return absl::InvalidArgumentError("threshold windows: need 3 <= min <= max and step >= 1");
   }
+  if (tracking_window_px < 3 || !(tracking_margin_px >= 0)) {
+    return absl::InvalidArgumentError("tracking_window_px must be >= 3, tracking_margin_px >= 0");
+  }
+  if (use_aruco3 && aruco3_canonical_side_px < 4) {
+    return absl::InvalidArgumentError("aruco3_canonical_side_px must be >= 4");
+  }
   if (subpixel_window_px < 1) return absl::InvalidArgumentError("subpixel_window_px must be >= 1");
   if (!(min_side_px >= 0)) return absl::InvalidArgumentError("min_side_px must be >= 0");
   return absl::OkStatus();
@@ -294,6 +300,12 @@ absl::StatusOr<MarkerDetector> MarkerDetector::Create(const MarkerDetectorOption
 
 absl::StatusOr<std::vector<MarkerDetection>> MarkerDetector::Detect(
     const cv::Mat& image, const CameraModel& camera) const {
+  return DetectTracked(image, camera, nullptr, /*full_search=*/true);
+}
+
+absl::StatusOr<std::vector<MarkerDetection>> MarkerDetector::DetectTracked(
+    const cv::Mat& image, const CameraModel& camera, const std::vector<MarkerDetection>* previous,
+    bool full_search) const {
   if (absl::Status s = camera.Validate(); !s.ok()) return s;
   if (image.empty()) return absl::InvalidArgumentError("empty image");
   if (image.cols != camera.width || image.rows != camera.height) {
@@ -309,7 +321,55 @@ absl::StatusOr<std::vector<MarkerDetection>> MarkerDetector::Detect(
   cv::Mat grey = image;
   try {
     if (image.channels() == 3) cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY);
-    cv::aruco::detectMarkers(grey, dictionary_, corners, ids, parameters_);
+    const double max_dim = std::max(grey.cols, grey.rows);
+    // Per image size (the rates are relative to it); a copy keeps Detect thread-safe.
+    auto parameters_for = [&](double image_max_dim, bool all_windows) {
+      auto p = cv::makePtr<cv::aruco::DetectorParameters>(*parameters_);
+      if (options_.prune_small_contours) {
+        p->minMarkerPerimeterRate = std::max(p->minMarkerPerimeterRate, 4 * options_.min_side_px / image_max_dim);
+      }
+      if (!all_windows) {
+        p->adaptiveThreshWinSizeMin = p->adaptiveThreshWinSizeMax = options_.tracking_window_px;
+      }
+      if (options_.use_aruco3) {
+        p->useAruco3Detection = true;
+        p->minSideLengthCanonicalImg = options_.aruco3_canonical_side_px;
+        p->minMarkerLengthRatioOriginalImg = static_cast<float>(
+            std::max(0.0, options_.min_side_px - options_.aruco3_canonical_side_px) / image_max_dim);
+      }
+      return p;
+    };
+    cv::aruco::detectMarkers(grey, dictionary_, corners, ids, parameters_for(max_dim, full_search));
+    // Tracking: markers of the previous keyframe not found by the one-pass search are searched
+    // with every threshold window in a region around their previous corners.
+    if (!full_search && previous != nullptr) {
+      for (const MarkerDetection& p : *previous) {
+        if (std::find(ids.begin(), ids.end(), p.marker_id) != ids.end()) continue;
+        double x0 = 1e30, y0 = 1e30, x1 = -1e30, y1 = -1e30;
+        for (const cv::Point2d& q : p.corners_px) {
+          x0 = std::min(x0, q.x), y0 = std::min(y0, q.y), x1 = std::max(x1, q.x), y1 = std::max(y1, q.y);
+        }
+        const double margin = std::max(options_.tracking_margin_px, 0.5 * std::max(x1 - x0, y1 - y0));
+        const cv::Rect roi = cv::Rect(cv::Point(static_cast<int>(x0 - margin), static_cast<int>(y0 - margin)),
+                                      cv::Point(static_cast<int>(x1 + margin) + 1, static_cast<int>(y1 + margin) + 1)) &
+                             cv::Rect(0, 0, grey.cols, grey.rows);
+        if (roi.width < 16 || roi.height < 16) continue;
+        std::vector<std::vector<cv::Point2f>> roi_corners;
+        std::vector<int> roi_ids;
+        // Rates relative to the full image, so the same pixel sizes pass.
+        auto p_roi = parameters_for(max_dim, true);
+        const double roi_max = std::max(roi.width, roi.height);
+        p_roi->minMarkerPerimeterRate *= max_dim / roi_max;
+        p_roi->maxMarkerPerimeterRate *= max_dim / roi_max;
+        cv::aruco::detectMarkers(grey(roi), dictionary_, roi_corners, roi_ids, p_roi);
+        for (size_t i = 0; i < roi_ids.size(); ++i) {
+          if (std::find(ids.begin(), ids.end(), roi_ids[i]) != ids.end()) continue;
+          for (cv::Point2f& q : roi_corners[i]) q += cv::Point2f(static_cast<float>(roi.x), static_cast<float>(roi.y));
+          ids.push_back(roi_ids[i]);
+          corners.push_back(roi_corners[i]);
+        }
+      }
+    }
   } catch (const cv::Exception& e) {
     return absl::InternalError(absl::StrCat("marker detection failed: ", e.what()));
   }
@@ -347,6 +407,29 @@ absl::StatusOr<std::vector<MarkerDetection>> MarkerDetector::Detect(
     return a.marker_id < b.marker_id;
   });
   return out;
+}
+
+absl::Status MarkerTrackerOptions::Validate() const {
+  if (full_search_every < 1) return absl::InvalidArgumentError("full_search_every must be >= 1");
+  return absl::OkStatus();
+}
+
+absl::StatusOr<MarkerTracker> MarkerTracker::Create(const MarkerDetector* detector,
+                                                    const MarkerTrackerOptions& options) {
+  if (detector == nullptr) return absl::InvalidArgumentError("no detector");
+  if (absl::Status s = options.Validate(); !s.ok()) return s;
+  return MarkerTracker(detector, options);
+}
+
+absl::StatusOr<std::vector<MarkerDetection>> MarkerTracker::Detect(const cv::Mat& image,
+                                                                   const CameraModel& camera) {
+  const bool full = frames_since_full_ + 1 >= options_.full_search_every || first_;
+  first_ = false;
+  auto found = detector_->DetectTracked(image, camera, &previous_, full);
+  if (!found.ok()) return found.status();
+  frames_since_full_ = full ? 0 : frames_since_full_ + 1;
+  previous_ = *found;
+  return found;
 }
 
 absl::StatusOr<double> VoScaleFromDetection(const MarkerDetection& detection,

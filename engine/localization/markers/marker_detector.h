@@ -45,6 +45,19 @@ struct MarkerDetectorOptions {
   int threshold_window_min_px = 3;
   int threshold_window_max_px = 23;
   int threshold_window_step_px = 10;
+  // Contours whose perimeter is below 4 * min_side_px are dropped inside OpenCV's candidate
+  // search (they would be dropped afterwards anyway), which skips most texture contours.
+  bool prune_small_contours = true;
+  // OpenCV's ArUco3 strategy (Romero-Ramirez et al. 2018): candidates searched on an image
+  // downscaled so that a marker of min_side_px becomes aruco3_canonical_side_px, one threshold
+  // pass; the corners are then refined at full resolution (sub-pixel + edges).
+  bool use_aruco3 = false;
+  int aruco3_canonical_side_px = 16;
+  // Tracking search (MarkerTracker): one threshold pass of this window over the whole image,
+  // every window in a region (the marker's box plus max(margin, half its size)) around each
+  // marker of the previous keyframe that the one pass missed.
+  int tracking_window_px = 11;
+  double tracking_margin_px = 24;
 
   // INVALID_ARGUMENT for an unknown dictionary, non-positive listed sizes or thresholds.
   absl::Status Validate() const;
@@ -96,6 +109,13 @@ class MarkerDetector {
   absl::StatusOr<std::vector<MarkerDetection>> Detect(const cv::Mat& image,
                                                       const CameraModel& camera) const;
 
+  // Detect with a search plan: full_search: every threshold window over the image (Detect);
+  // otherwise one pass of tracking_window_px over the image plus every window around each
+  // marker of `previous` (may be null) that the pass missed. Thread-safe.
+  absl::StatusOr<std::vector<MarkerDetection>> DetectTracked(
+      const cv::Mat& image, const CameraModel& camera,
+      const std::vector<MarkerDetection>* previous, bool full_search) const;
+
   const MarkerDetectorOptions& options() const { return options_; }
 
  private:
@@ -103,6 +123,32 @@ class MarkerDetector {
   MarkerDetectorOptions options_;
   cv::Ptr<cv::aruco::Dictionary> dictionary_;
   cv::Ptr<cv::aruco::DetectorParameters> parameters_;
+};
+
+struct MarkerTrackerOptions {
+  // A full search (every threshold window) on the first keyframe and every this many keyframes (new markers the one-pass search misses are found
+  // there); tracking searches between.
+  int full_search_every = 4;
+  absl::Status Validate() const;  // INVALID_ARGUMENT when full_search_every < 1
+};
+
+// Per-sequence detection (one session's keyframes, in order): cheaper than Detect on every
+// keyframe by reusing the previous keyframe's markers as regions of interest. Not thread-safe.
+class MarkerTracker {
+ public:
+  // `detector` must outlive the tracker. INVALID_ARGUMENT for a null detector or bad options.
+  static absl::StatusOr<MarkerTracker> Create(const MarkerDetector* detector,
+                                              const MarkerTrackerOptions& options = {});
+  absl::StatusOr<std::vector<MarkerDetection>> Detect(const cv::Mat& image, const CameraModel& camera);
+
+ private:
+  MarkerTracker(const MarkerDetector* detector, MarkerTrackerOptions options)
+      : detector_(detector), options_(options) {}
+  const MarkerDetector* detector_;
+  MarkerTrackerOptions options_;
+  std::vector<MarkerDetection> previous_;
+  int frames_since_full_ = 0;
+  bool first_ = true;
 };
 
 // Metres per VO unit implied by one metric detection: camera-to-marker range from the PnP over

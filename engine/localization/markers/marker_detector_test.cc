@@ -207,5 +207,65 @@ TEST(MarkerDetectorTest, VoScaleFromDetection) {
   EXPECT_FALSE(VoScaleFromDetection(detection, vo_from_cam, Eigen::Vector3d(1, 1, 1)).ok());
 }
 
+// MarkerTracker over a walk past three markers: on every keyframe it finds at least the
+// markers the full search finds (tracking regions recover what the one-pass search misses),
+// with the same corners, and most keyframes are tracking (not full) searches.
+TEST(MarkerTrackerTest, FindsWhatTheFullSearchFinds) {
+  const CameraModel camera = testing::SyntheticCamera640();
+  auto dictionary = MarkerDictionaryByName("DICT_4X4_50");
+  ASSERT_TRUE(dictionary.ok());
+  std::vector<SyntheticMarker> markers(3);
+  for (int i = 0; i < 3; ++i) {
+    markers[i].id = 3 + i;
+    markers[i].world_from_marker.translation = Eigen::Vector3d(-0.7 + 0.7 * i, 0.6 * i, 0);
+    markers[i].world_from_marker.rotation = Eigen::Quaterniond(Eigen::AngleAxisd(0.5 * i, Eigen::Vector3d::UnitZ()));
+  }
+  MarkerDetectorOptions options;
+  options.default_size_m = 0.2;
+  auto detector = MarkerDetector::Create(options);
+  ASSERT_TRUE(detector.ok());
+  auto tracker = MarkerTracker::Create(&*detector);
+  ASSERT_TRUE(tracker.ok());
+  EXPECT_FALSE(MarkerTracker::Create(nullptr).ok());
+  MarkerTrackerOptions bad;
+  bad.full_search_every = 0;
+  EXPECT_FALSE(MarkerTracker::Create(&*detector, bad).ok());
+  const cv::Mat background = testing::MakeTexturedBackground({640, 480}, 4);
+  int full_total = 0, tracked_total = 0;
+  double worst_full = 0, worst_tracked = 0;
+  for (int f = 0; f < 24; ++f) {
+    const Eigen::Vector3d eye(0.05 * f - 0.6, -3.2 + 0.08 * f, 1.5);
+    const Rigid3d cam_from_world = LookAt(eye, Eigen::Vector3d(0, 0.6, 0));
+    testing::MarkerRenderOptions render;
+    render.seed = 300 + f;
+    const cv::Mat image = testing::RenderMarkers(background, camera, cam_from_world, markers, *dictionary, render);
+    auto full = detector->Detect(image, camera);
+    auto tracked = tracker->Detect(image, camera);
+    ASSERT_TRUE(full.ok() && tracked.ok());
+    full_total += full->size();
+    tracked_total += tracked->size();
+    for (const MarkerDetection& d : *full) {
+      bool found = false;
+      for (const MarkerDetection& t : *tracked) {
+        if (t.marker_id != d.marker_id) continue;
+        found = true;
+        // Another threshold window starts the refinement elsewhere: same accuracy vs the truth.
+        const auto& m = markers[t.marker_id - 3];
+        const auto gold = testing::ProjectMarkerCorners(camera, cam_from_world * m.world_from_marker, m.size_m);
+        for (int k = 0; k < 4; ++k) {
+          worst_full = std::max(worst_full, cv::norm(d.corners_px[k] - gold[k]));
+          worst_tracked = std::max(worst_tracked, cv::norm(t.corners_px[k] - gold[k]));
+        }
+      }
+      EXPECT_TRUE(found) << "frame " << f << " marker " << d.marker_id;
+    }
+  }
+  std::printf("measured detections: full search %d, tracker %d over 24 keyframes; worst corner error "
+              "%.3f / %.3f px\n", full_total, tracked_total, worst_full, worst_tracked);
+  EXPECT_LT(worst_tracked, std::max(0.3, 1.5 * worst_full));
+  EXPECT_GE(tracked_total, full_total);
+  EXPECT_GT(full_total, 48);
+}
+
 }  // namespace
 }  // namespace geoloc

@@ -1,7 +1,10 @@
 // Seed 002's evaluation in its own form (issue 13 item 5): 80 repetitions of the markers
 // scenario (rendered, detected, VO-drifted; marker_seed_scenario_test_util.h) per camera
 // attitude, the target's error table (mean, std, RMSE per axis and distance, RMSE_xy, RMSE_z),
-// its split into a superior and a lower cluster, and horizon vs floor. Goals: RMSE_xy <= 0.20 m,
+// its split into a superior and a lower cluster, and horizon vs floor (their VO noise differs
+// by the feature depth: SeedScenarioOptions::depth_dependent_vo_noise). Ablations:
+// GEOLOC_MARKER_EVAL_ONE_SCALE (the seed's one VO scale, no path correction),
+// GEOLOC_MARKER_EVAL_UNIFORM_VO (the same VO noise at both attitudes). Goals: RMSE_xy <= 0.20 m,
 // RMSE_z <= 0.05 m (seed Table 4: 0.410 m, 0.064 m).
 #include <algorithm>
 #include <cmath>
@@ -98,6 +101,9 @@ Evaluation Evaluate(bool look_at_floor) {
     options.vo_scale_walk *= f;
     options.vo_rotation_walk_deg *= f;
     options.vo_translation_noise *= f;
+    // Ablations: the seed's one-scale estimate; the same VO noise for both attitudes.
+    if (std::getenv("GEOLOC_MARKER_EVAL_ONE_SCALE")) options.correct_vo_path = false;
+    if (std::getenv("GEOLOC_MARKER_EVAL_UNIFORM_VO")) options.depth_dependent_vo_noise = false;
     const testing::SeedRunResult r = testing::RunSeedScenario(options, *detector);
     if (!r.ok) {
       ++ev.failed;
@@ -106,9 +112,9 @@ Evaluation Evaluate(bool look_at_floor) {
     }
     if (std::getenv("GEOLOC_MARKER_EVAL_VERBOSE")) {
       std::printf("  run %d: error %.3f %.3f %.3f m, frames %d, rays %d/%d, baselines %.1f/%.1f deg, "
-                  "plane %.2f deg, scale error %.2f%%\n", rep, r.error.x(), r.error.y(), r.error.z(),
+                  "plane %.2f deg, target tilt %.2f deg, scale error %.2f%%\n", rep, r.error.x(), r.error.y(), r.error.z(),
                   r.rendered_frames, r.origin_rays, r.target_rays, r.origin_baseline_deg,
-                  r.target_baseline_deg, r.plane_correction_deg, 100 * r.scale_error);
+                  r.target_baseline_deg, r.plane_correction_deg, r.target_tilt_deg, 100 * r.scale_error);
     }
     runs.push_back(r);
     ev.mean_frames += r.rendered_frames;
@@ -141,20 +147,25 @@ Evaluation Evaluate(bool look_at_floor) {
 TEST(MarkerSeedEvalTest, SeedTableHorizonVsFloor) {
   const Evaluation horizon = Evaluate(false);
   const Evaluation floor = Evaluate(true);
-  // Bounds: about 1.5x the figures measured with 80 repetitions (horizon 21.7 / 7.1 cm,
-  // floor 20.4 / 7.5 cm, superior clusters 11.3 / 12.2 cm RMSE_xy). The issue's goals
-  // (RMSE_xy <= 20 cm, RMSE_z <= 5 cm) are printed, not asserted: with this VO noise they are
-  // not met (Y is the VO scale drift between the markers, Z the VO pitch drift).
+  // Bounds: about 1.3x the figures measured with 80 repetitions (path-corrected estimate,
+  // depth-dependent VO noise): horizon RMSE_xy 25.7 cm, RMSE_z 3.6 cm, superior cluster 20.8 cm;
+  // floor 17.1 / 5.2 / 10.4 cm. The issue's goals (RMSE_xy <= 20 cm, RMSE_z <= 5 cm) are printed,
+  // not asserted: with this VO noise the horizon misses the horizontal goal (its larger VO scale
+  // walk between the markers) and the floor the vertical one (its larger rotation walk). With
+  // GEOLOC_MARKER_EVAL_UNIFORM_VO (the same VO noise for both) 20.0 / 4.2 and 19.9 / 4.3 cm.
+  struct Bounds { double xy, z, superior_xy; };
   for (const auto* ev : {&horizon, &floor}) {
-    const char* name = ev == &horizon ? "horizon" : "floor";
-    std::printf("measured %s RMSE_xy %.1f cm (bound 33; goal 20, seed 41.0), RMSE_z %.1f cm (bound "
-                "11; goal 5, seed 6.4), superior cluster RMSE_xy %.1f cm (bound 18; seed 25.6), "
-                "failed runs %d (bound 2)\n", name, 100 * ev->all.rmse_xy, 100 * ev->all.rmse_z,
-                100 * ev->superior.rmse_xy, ev->failed);
+    const bool is_horizon = ev == &horizon;
+    const char* name = is_horizon ? "horizon" : "floor";
+    const Bounds b = is_horizon ? Bounds{0.33, 0.055, 0.27} : Bounds{0.24, 0.075, 0.15};
+    std::printf("measured %s RMSE_xy %.1f cm (bound %.0f; goal 20, seed 41.0), RMSE_z %.1f cm (bound "
+                "%.1f; goal 5, seed 6.4), superior cluster RMSE_xy %.1f cm (bound %.0f; seed 25.6), "
+                "failed runs %d (bound 2)\n", name, 100 * ev->all.rmse_xy, 100 * b.xy, 100 * ev->all.rmse_z,
+                100 * b.z, 100 * ev->superior.rmse_xy, 100 * b.superior_xy, ev->failed);
     EXPECT_LE(ev->failed, 2) << name;
-    EXPECT_LT(ev->all.rmse_xy, 0.33) << name;
-    EXPECT_LT(ev->all.rmse_z, 0.11) << name;
-    EXPECT_LT(ev->superior.rmse_xy, 0.18) << name;
+    EXPECT_LT(ev->all.rmse_xy, b.xy) << name;
+    EXPECT_LT(ev->all.rmse_z, b.z) << name;
+    EXPECT_LT(ev->superior.rmse_xy, b.superior_xy) << name;
     EXPECT_GT(ev->mean_origin_rays, 8) << name;
     EXPECT_GT(ev->mean_target_rays, 8) << name;
   }

@@ -11,8 +11,10 @@
 
 #include "engine/localization/markers/line_convergence.h"
 #include "engine/localization/markers/marker_frames.h"
+#include "engine/localization/markers/marker_point_fusion.h"
 #include "engine/localization/markers/marker_scene_test_util.h"
 #include "engine/localization/markers/plane_alignment.h"
+#include "engine/localization/markers/vo_path_correction.h"
 
 namespace geoloc::testing {
 namespace {
@@ -111,6 +113,12 @@ SeedRunResult RunSeedScenario(const SeedScenarioOptions& options, const MarkerDe
   add_leg({x0, 18.0}, {6.0, 18.0});
 
   // VO: relative motions with random-walk errors, under an unknown similarity.
+  double scale_walk = options.vo_scale_walk, rotation_walk_deg = options.vo_rotation_walk_deg;
+  if (options.depth_dependent_vo_noise) {
+    const double depth = options.height_m / std::sin(pitch);
+    scale_walk *= depth / options.vo_reference_depth_m;
+    rotation_walk_deg *= options.vo_reference_depth_m / depth;
+  }
   const Sim3d vo_from_world(0.2 + 0.8 * uniform(rng),
                             SmallRotation(Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng))),
                             Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng)));
@@ -118,12 +126,12 @@ SeedRunResult RunSeedScenario(const SeedScenarioOptions& options, const MarkerDe
   double log_scale = 0;
   for (size_t k = 1; k < world_from_cam.size(); ++k) {
     const Rigid3d step = world_from_cam[k - 1].Inverse() * world_from_cam[k];
-    log_scale += options.vo_scale_walk * gauss(rng);
+    log_scale += scale_walk * gauss(rng);
     const double len = step.translation.norm();
     Rigid3d noisy = step;
     noisy.translation = std::exp(log_scale) * step.translation +
                         options.vo_translation_noise * len * Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng));
-    noisy.rotation = (step.rotation * SmallRotation(options.vo_rotation_walk_deg * kDeg *
+    noisy.rotation = (step.rotation * SmallRotation(rotation_walk_deg * kDeg *
                                                     Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng))))
                          .normalized();
     drifted.push_back(drifted.back() * noisy);
@@ -180,55 +188,138 @@ SeedRunResult RunSeedScenario(const SeedScenarioOptions& options, const MarkerDe
         converged->max_baseline_angle_rad / kDeg;
   }
 
-  // VO scale: the robust scale at each marker (its metric detections), then the geometric mean
-  // of the two, so the origin-to-target displacement gets the scale of both ends of the path
-  // (the VO scale drifts between them).
+  // Scale samples: each metric detection's PnP range over its VO range.
+  std::vector<ScaleSample> scale_samples[2];
+  int closest[2] = {-1, -1};  // keyframe of each marker's nearest detection
   double log_scale_sum = 0;
   for (int which = 0; which < 2; ++which) {
     std::vector<double> ratios;
+    double best_range = 1e30;
     for (const auto& [k, d] : detections[which]) {
       auto r = VoScaleFromDetection(d, vo_from_cam[k], marker_vo[which]);
-      if (r.ok()) ratios.push_back(*r);
+      if (!r.ok()) continue;
+      ratios.push_back(*r);
+      scale_samples[which].push_back({k, *r});
+      const double range = d.pose.cam_from_marker.translation.norm();
+      if (range < best_range) best_range = range, closest[which] = k;
     }
     auto marker_scale = RobustVoScale(ratios);
     if (!marker_scale.ok()) return {false, "scale: " + std::string(marker_scale.status().message())};
     log_scale_sum += std::log(marker_scale->metres_per_vo_unit);
   }
-  const double metres_per_vo_unit = std::exp(log_scale_sum / 2);
-  result.scale_error = metres_per_vo_unit * vo_from_world.scale - 1;
+  // The seed's form: one VO scale, the geometric mean of the robust scales at both markers.
+  const double one_scale = std::exp(log_scale_sum / 2);
+
+  // Map points around a marker: floor points seen from the keyframe nearest it, plus clutter,
+  // in the VO frame (with that keyframe's drift).
+  std::uniform_real_distribution<double> disc(-1.5, 1.5), clutter(0.05, 0.6);
+  auto map_points_around = [&](const Eigen::Vector3d& centre_world) {
+    size_t nearest = 0;
+    for (size_t k = 0; k < world_from_cam.size(); ++k) {
+      if ((world_from_cam[k].translation - centre_world).norm() <
+          (world_from_cam[nearest].translation - centre_world).norm()) {
+        nearest = k;
+      }
+    }
+    const Rigid3d drift_from_world = drifted[nearest] * world_from_cam[nearest].Inverse();
+    std::vector<Eigen::Vector3d> points;
+    for (int i = 0; i < 400; ++i) {
+      Eigen::Vector3d p(centre_world.x() + disc(rng), centre_world.y() + disc(rng), 0);
+      if (i % 5 == 0) p.z() = clutter(rng);
+      p += options.map_point_noise_m * Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng));
+      points.push_back(vo_from_world * (drift_from_world * p));
+    }
+    return points;
+  };
+  const std::vector<Eigen::Vector3d> origin_points = map_points_around(Eigen::Vector3d::Zero());
+  const std::vector<Eigen::Vector3d> target_points = map_points_around(SeedTargetTruth());
 
   // Origin orientation: robust mean of vo_R_cam * cam_R_marker, then plane alignment on the map
-  // points around it (floor points seen from the keyframe nearest the origin, plus clutter).
+  // points around it.
   std::vector<Eigen::Quaterniond> orientations;
   for (const auto& [k, d] : detections[0]) {
     orientations.push_back(vo_from_cam[k].rotation * d.pose.cam_from_marker.rotation);
   }
   const Rigid3d vo_from_origin(RobustMeanRotation(orientations), marker_vo[0]);
-  size_t nearest = 0;
-  for (size_t k = 0; k < world_from_cam.size(); ++k) {
-    if (world_from_cam[k].translation.norm() < world_from_cam[nearest].translation.norm()) nearest = k;
-  }
-  const Rigid3d drift_from_world = drifted[nearest] * world_from_cam[nearest].Inverse();
-  std::vector<Eigen::Vector3d> map_points;
-  std::uniform_real_distribution<double> disc(-1.5, 1.5), clutter(0.05, 0.6);
-  for (int i = 0; i < 400; ++i) {
-    Eigen::Vector3d p(disc(rng), disc(rng), 0);
-    if (i % 5 == 0) p.z() = clutter(rng);
-    p += options.map_point_noise_m * Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng));
-    map_points.push_back(vo_from_world * (drift_from_world * p));
-  }
+  const double origin_scale = RobustVoScale([&] {
+    std::vector<double> r;
+    for (const ScaleSample& s : scale_samples[0]) r.push_back(s.metres_per_vo_unit);
+    return r;
+  }())->metres_per_vo_unit;
   PlaneAlignmentOptions pa;
-  const double vo_per_metre = 1 / metres_per_vo_unit;
-  pa.radius = 1.0 * vo_per_metre;
-  pa.plane.inlier_threshold = 0.02 * vo_per_metre;
+  pa.radius = 1.0 / origin_scale;
+  pa.plane.inlier_threshold = 0.02 / origin_scale;
   pa.plane.seed = options.seed;
-  auto aligned = AlignMarkerToPlane(vo_from_origin, map_points, pa);
+  auto aligned = AlignMarkerToPlane(vo_from_origin, origin_points, pa);
   if (!aligned.ok()) return {false, "plane: " + std::string(aligned.status().message())};
   result.plane_correction_deg = aligned->correction_deg;
 
-  auto local_from_vo = LocalFromVo(aligned->frame_from_marker, metres_per_vo_unit);
-  if (!local_from_vo.ok()) return {false, std::string(local_from_vo.status().message())};
-  result.target_local = *local_from_vo * marker_vo[1];
+  if (!options.correct_vo_path) {
+    result.scale_error = one_scale * vo_from_world.scale - 1;
+    auto local_from_vo = LocalFromVo(aligned->frame_from_marker, one_scale);
+    if (!local_from_vo.ok()) return {false, std::string(local_from_vo.status().message())};
+    result.target_local = *local_from_vo * marker_vo[1];
+  } else {
+    // Tilt drift at the target: the floor around it against the origin's floor.
+    const Eigen::Vector3d origin_normal = aligned->plane.normal;
+    std::vector<Eigen::Vector3d> near_target;
+    const double target_scale = RobustVoScale([&] {
+      std::vector<double> r;
+      for (const ScaleSample& s : scale_samples[1]) r.push_back(s.metres_per_vo_unit);
+      return r;
+    }())->metres_per_vo_unit;
+    for (const Eigen::Vector3d& p : target_points) {
+      if ((p - marker_vo[1]).norm() <= 1.0 / target_scale) near_target.push_back(p);
+    }
+    PlaneFitOptions fit;
+    fit.inlier_threshold = 0.02 / target_scale;
+    fit.seed = options.seed + 7;
+    auto target_plane = FitPlaneRansac(near_target, fit);
+    if (!target_plane.ok()) return {false, "target plane: " + std::string(target_plane.status().message())};
+    Eigen::Vector3d target_normal = target_plane->normal;
+    if (target_normal.dot(origin_normal) < 0) target_normal = -target_normal;
+    const Eigen::Quaterniond tilt(NormalAlignmentRotation(target_normal, origin_normal));
+    result.target_tilt_deg = tilt.angularDistance(Eigen::Quaterniond::Identity()) / kDeg;
+    // Scale knots: per marker, lambda of the metric-detection fusion (PnP depth + VO path) at
+    // the mean keyframe of its detections.
+    std::vector<ScaleSample> knots;
+    for (int which = 0; which < 2; ++which) {
+      std::vector<MetricDetection> metric;
+      double mean_k = 0;
+      for (const auto& [k, d] : detections[which]) {
+        metric.push_back({vo_from_cam[k], d.pose.cam_from_marker.translation,
+                          d.pose.covariance.topLeftCorner<3, 3>()});
+        mean_k += k;
+      }
+      MarkerPointFusionOptions fo;
+      fo.vo_sigma = 0.01 / (which == 0 ? origin_scale : target_scale);
+      auto fused = FuseMarkerDetections(metric, fo);
+      if (!fused.ok()) return {false, "fusion: " + std::string(fused.status().message())};
+      knots.push_back({static_cast<int>(std::lround(mean_k / metric.size())), 1 / fused->vo_per_metre});
+    }
+    auto corrected = CorrectVoPath(vo_from_cam, closest[0], knots,
+                                   {{closest[0], Eigen::Quaterniond::Identity()}, {closest[1], tilt}});
+    if (!corrected.ok()) return {false, "path: " + std::string(corrected.status().message())};
+    result.scale_error = corrected->anchor_scale * vo_from_world.scale - 1;
+    // Both markers again, from the corrected (metric) cameras: the covariance-weighted mean.
+    Eigen::Vector3d marker_metric[2];
+    for (int which = 0; which < 2; ++which) {
+      std::vector<MetricDetection> metric;
+      for (const auto& [k, d] : detections[which]) {
+        metric.push_back({corrected->metric_from_cam[k], d.pose.cam_from_marker.translation,
+                          d.pose.covariance.topLeftCorner<3, 3>()});
+      }
+      MarkerPointFusionOptions fo;
+      fo.estimate_scale = false;
+      auto fused = FuseMarkerDetections(metric, fo);
+      if (!fused.ok()) return {false, "metric fusion: " + std::string(fused.status().message())};
+      marker_metric[which] = fused->point;
+    }
+    // Near the anchor the metric frame is the VO frame scaled: the aligned rotation holds.
+    auto local_from_metric = LocalFromVo(Rigid3d(aligned->frame_from_marker.rotation, marker_metric[0]), 1.0);
+    if (!local_from_metric.ok()) return {false, std::string(local_from_metric.status().message())};
+    result.target_local = *local_from_metric * marker_metric[1];
+  }
   result.error = result.target_local - SeedTargetTruth();
   result.distance_error_m = result.target_local.norm() - SeedTargetTruth().norm();
   result.ok = true;

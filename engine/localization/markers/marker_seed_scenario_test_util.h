@@ -27,7 +27,19 @@ struct SeedScenarioOptions {
   double vo_scale_walk = 0.003;
   double vo_rotation_walk_deg = 0.03;
   double vo_translation_noise = 0.01;
-  double map_point_noise_m = 0.01;  // SLAM map points near the origin marker
+  // Feature-depth dependence of the VO noise (monocular VO physics): the scale walk grows with
+  // the depth D of the tracked features (new points are triangulated with a relative depth
+  // error ~ D / baseline), the rotation walk shrinks with it (a rotation dtheta and a
+  // translation D dtheta give the same image motion, so far features pin the rotation). D is
+  // where the optical axis meets the floor, height / sin(pitch): 3.3 m at the horizon pitch,
+  // 1.7 m at the floor pitch; the walks above are those at vo_reference_depth_m (their
+  // geometric mean), so the average noise over both attitudes is unchanged.
+  bool depth_dependent_vo_noise = true;
+  double vo_reference_depth_m = 2.38;
+  double map_point_noise_m = 0.01;  // SLAM map points near the origin and the target markers
+  // Estimation: the seed's one VO scale for the whole path (false), or the path corrected by
+  // the scale seen at every detection and the floor tilt at both markers (vo_path_correction.h).
+  bool correct_vo_path = true;
   double max_range_m = 5;           // render a keyframe only when a marker is nearer
   uint64_t seed = 1;
 };
@@ -42,7 +54,8 @@ struct SeedRunResult {
   int origin_rays = 0, target_rays = 0;
   double origin_baseline_deg = 0, target_baseline_deg = 0;
   double plane_correction_deg = 0;
-  double scale_error = 0;           // estimated / true metres per VO unit - 1
+  double scale_error = 0;           // estimated / true metres per VO unit - 1 (at the origin)
+  double target_tilt_deg = 0;       // VO tilt drift seen at the target (floor normals)
 };
 
 // The target's true position in the origin marker's frame.
