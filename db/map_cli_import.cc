@@ -59,8 +59,12 @@ void PrintReport(const std::string& input, const ImportReport& r, const char* wh
 absl::StatusOr<std::vector<MarkerRecord>> ReadMarkerCsv(const std::string& path,
                                                         const LocalFrame& frame) {
   GEOLOC_ASSIGN_OR_RETURN(const CsvTable table, CsvTable::Read(path));
-  GEOLOC_RETURN_IF_ERROR(
-      table.RequireColumns({"dictionary", "marker_id", "size_m", "lat", "lon", "h"}));
+  // Short names (lat, lon, h) or the simulator's world/markers.csv ones (latitude_deg, ...).
+  const bool long_names = !table.HasColumn("lat") && table.HasColumn("latitude_deg");
+  const char* lat = long_names ? "latitude_deg" : "lat";
+  const char* lon = long_names ? "longitude_deg" : "lon";
+  const char* h = long_names ? "height_m" : "h";
+  GEOLOC_RETURN_IF_ERROR(table.RequireColumns({"dictionary", "marker_id", "size_m", lat, lon, h}));
   std::vector<MarkerRecord> records;
   for (size_t row = 0; row < table.num_rows(); ++row) {
     MarkerRecord r;
@@ -71,9 +75,9 @@ absl::StatusOr<std::vector<MarkerRecord>> ReadMarkerCsv(const std::string& path,
     }
     GEOLOC_ASSIGN_OR_RETURN(const int64_t id, table.Int64(row, "marker_id"));
     GEOLOC_ASSIGN_OR_RETURN(r.size_m, table.Double(row, "size_m"));
-    GEOLOC_ASSIGN_OR_RETURN(r.latitude_deg, table.Double(row, "lat"));
-    GEOLOC_ASSIGN_OR_RETURN(r.longitude_deg, table.Double(row, "lon"));
-    GEOLOC_ASSIGN_OR_RETURN(r.height_m, table.Double(row, "h"));
+    GEOLOC_ASSIGN_OR_RETURN(r.latitude_deg, table.Double(row, lat));
+    GEOLOC_ASSIGN_OR_RETURN(r.longitude_deg, table.Double(row, lon));
+    GEOLOC_ASSIGN_OR_RETURN(r.height_m, table.Double(row, h));
     if (id < 0 || id > 100000 || !(r.size_m > 0 && r.size_m < 100) ||
         !(std::abs(r.latitude_deg) <= 90) || !(std::abs(r.longitude_deg) <= 180) ||
         !std::isfinite(r.height_m)) {

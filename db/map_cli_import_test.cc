@@ -184,12 +184,19 @@ TEST(MapCliImportTest, ImportsSurveyedMarkersAndRefusesBadRows) {
   CliRun half = Cli({"import-markers", map, (dir / "half.csv").string()});
   EXPECT_EQ(half.code, kExitFailure);
   EXPECT_THAT(half.err, HasSubstr("must all be given"));
+  // The simulator's world/markers.csv column names import as they are.
+  std::ofstream(dir / "sim.csv")
+      << "dictionary,marker_id,size_m,latitude_deg,longitude_deg,height_m,qw,qx,qy,qz\n"
+         "DICT_4X4_50,4,1.000,47.37696,8.54171,454.97,1,0,0,0\n";
+  CliRun sim = Cli({"import-markers", map, (dir / "sim.csv").string()});
+  ASSERT_EQ(sim.code, kExitOk) << sim.err;
+  EXPECT_THAT(sim.out, HasSubstr("1 surveyed marker"));
   {
     DatabaseOptions read_only;
     read_only.read_only = true;
     auto db = SqliteDatabase::Open(map, read_only);
     ASSERT_TRUE(db.ok());
-    EXPECT_EQ((*db)->CountReferences()->markers, 2u);
+    EXPECT_EQ((*db)->CountReferences()->markers, 3u);
     auto m = (*db)->GetMarker(2);
     ASSERT_TRUE(m.ok());
     EXPECT_EQ(m->marker_id, 11);
