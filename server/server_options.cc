@@ -339,6 +339,13 @@ std::vector<ServerOption> BuildOptionList() {
   GEOLOC_OPTION(r, fusion.vo_translation_sigma_fraction, "VO translation noise, of step length");
   GEOLOC_OPTION(r, fusion.vo_translation_sigma_floor_m, "VO translation noise floor per edge");
   GEOLOC_OPTION(r, fusion.scale_walk_sigma_per_sqrt_100m, "Log-scale random walk (sim3 edges)");
+  GEOLOC_OPTION(r, fusion.learn_scale_walk,
+                "Learn the session's scale-walk rate from each full solve (blended with the prior)");
+  GEOLOC_OPTION(r, fusion.scale_walk_learning_stretch_m, "Stretch the log-scale change is measured over");
+  GEOLOC_OPTION(r, fusion.scale_walk_prior_weight_100m, "Weight of the prior rate, in 100 m of data");
+  GEOLOC_OPTION(r, fusion.scale_walk_learned_min_factor, "Learnt rate at least this x the prior");
+  GEOLOC_OPTION(r, fusion.scale_walk_learned_max_factor, "Learnt rate at most this x the prior");
+  GEOLOC_OPTION(r, fusion.scale_walk_live_inflation, "Live filter's rate = learnt rate x this");
   GEOLOC_OPTION(r, fusion.min_fixes_to_initialize, "Fixes needed to initialise a VO segment");
   GEOLOC_OPTION(r, fusion.init_inlier_threshold_m, "Robust Umeyama inlier threshold");
   GEOLOC_OPTION(r, fusion.init_min_spread_m, "RMS spread of the fixes along the track");
@@ -361,6 +368,7 @@ std::vector<ServerOption> BuildOptionList() {
   GEOLOC_OPTION(r, fusion.changed_pose_threshold_m, "Corrections reported beyond this move");
   GEOLOC_OPTION(r, fusion.changed_pose_threshold_deg, "... or this rotation");
   GEOLOC_OPTION(r, fusion.use_gnss, "GNSS as absolute priors (robust loss)");
+  GEOLOC_OPTION(r, fusion.use_height, "Height observations as vertical priors (robust loss)");
   GEOLOC_OPTION(r, fusion.initialize_from_gnss, "GNSS may initialise a segment without fixes");
   GEOLOC_OPTION(r, fusion.use_attitude, "IMU tilt (and yaw if given) priors");
   GEOLOC_OPTION(r, fusion.gnss_full_optimization_interval,

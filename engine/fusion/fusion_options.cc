@@ -50,6 +50,16 @@ absl::Status FusionOptions::Validate() const {
   GEOLOC_RETURN_IF_ERROR(Positive("vo_translation_sigma_floor_m", vo_translation_sigma_floor_m));
   GEOLOC_RETURN_IF_ERROR(
       Positive("scale_walk_sigma_per_sqrt_100m", scale_walk_sigma_per_sqrt_100m));
+  GEOLOC_RETURN_IF_ERROR(
+      Positive("scale_walk_learning_stretch_m", scale_walk_learning_stretch_m));
+  GEOLOC_RETURN_IF_ERROR(Positive("scale_walk_prior_weight_100m", scale_walk_prior_weight_100m));
+  GEOLOC_RETURN_IF_ERROR(
+      Positive("scale_walk_learned_min_factor", scale_walk_learned_min_factor));
+  GEOLOC_RETURN_IF_ERROR(Positive("scale_walk_live_inflation", scale_walk_live_inflation));
+  if (scale_walk_learned_max_factor < scale_walk_learned_min_factor) {
+    return absl::InvalidArgumentError(
+        "FusionOptions.scale_walk_learned_max_factor must be >= scale_walk_learned_min_factor");
+  }
   if (min_fixes_to_initialize < 2) {
     return absl::InvalidArgumentError("FusionOptions.min_fixes_to_initialize must be >= 2");
   }

@@ -46,7 +46,24 @@ struct FusionOptions {
   double vo_rotation_sigma_floor_deg = 0.02;
   double vo_translation_sigma_fraction = 0.02;  // of the step length
   double vo_translation_sigma_floor_m = 0.02;
-  double scale_walk_sigma_per_sqrt_100m = 0.03;  // log-scale random walk (kSim3)
+  double scale_walk_sigma_per_sqrt_100m = 0.03;  // log-scale random walk (kSim3): the prior
+  // Scale-drift rate learnt from the session (kSim3, pose graph): each scheduled full solution
+  // measures the log-scale change dl of its smoothed trajectory over consecutive stretches of
+  // scale_walk_learning_stretch_m (EM style: dl^2 plus the solution's variance of both ends),
+  // sigma^2 = (w0 * prior^2 + sum E[dl^2]) / (w0 + metres / 100) with w0 =
+  // scale_walk_prior_weight_100m, clamped to [min, max] factor x the prior. The live state uses
+  // it from that solution's apply point on (scheduled by keyframe count: replay-speed
+  // independent), so in GNSS denial the covariance grows with distance at the rate this VO
+  // actually drifts, and the filter follows the scale as fast as it really wanders.
+  bool learn_scale_walk = true;
+  double scale_walk_learning_stretch_m = 100;
+  double scale_walk_prior_weight_100m = 3;
+  double scale_walk_learned_min_factor = 0.5;
+  double scale_walk_learned_max_factor = 5;
+  // The live (causal) graphs use the learnt rate times this: a filter lags behind the scale
+  // trends a random walk does not model, and the larger process noise both follows them and
+  // keeps the live covariance honest (the smoothed solutions use the learnt rate itself).
+  double scale_walk_live_inflation = 2.0;
 
   // Initialisation of a VO segment (robust Umeyama over its fixes).
   int min_fixes_to_initialize = 3;
@@ -77,6 +94,7 @@ struct FusionOptions {
   bool use_gnss = true;                      // GNSS as absolute priors (robust loss)
   bool initialize_from_gnss = true;          // GNSS may initialise a segment without fixes
   bool use_attitude = true;                  // IMU tilt (and yaw if given) priors
+  bool use_height = true;                    // barometric / AGL height priors (robust loss)
   int gnss_full_optimization_interval = 10;  // new GNSS priors that request an Optimize()
 
   // VO reset bridge: consecutive keyframes across a reset move at most this fast.

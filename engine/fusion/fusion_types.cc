@@ -66,6 +66,10 @@ absl::Status ValidateKeyframeInput(const KeyframeInput& keyframe) {
       return absl::InvalidArgumentError(absl::StrCat("keyframe ", keyframe.seq, ": bad attitude"));
     }
   }
+  if (keyframe.height.has_value() &&
+      (!std::isfinite(keyframe.height->up_m) || !PositiveFinite(keyframe.height->sigma_m))) {
+    return absl::InvalidArgumentError(absl::StrCat("keyframe ", keyframe.seq, ": bad height"));
+  }
   return absl::OkStatus();
 }
 

@@ -37,6 +37,14 @@ struct AttitudeObservation {
   double yaw_sigma_rad = 0;      // <= 0: yaw not observed
 };
 
+// Height of the camera for one keyframe from a barometer or a rangefinder, as the ENU up
+// coordinate of the session frame: the server converts a barometric (WGS84 ellipsoidal) height,
+// or AGL + the map's DEM height under the current estimate, into the session's up axis.
+struct HeightObservation {
+  double up_m = 0;     // camera centre's ENU up, m
+  double sigma_m = 1;  // 1-sigma, > 0 (include the barometer's offset / the DEM's error)
+};
+
 struct KeyframeInput {
   uint64_t seq = 0;         // strictly increasing within a session
   double timestamp_s = 0;   // capture time, non-decreasing
@@ -44,6 +52,7 @@ struct KeyframeInput {
   uint32_t vo_segment = 0;  // changes when the VO resets: a new, unrelated VO frame
   std::optional<GnssObservation> gnss;
   std::optional<AttitudeObservation> attitude;
+  std::optional<HeightObservation> height;
 };
 
 // An absolute fix for an already-added keyframe (from the ortho / street-view / landmark /

@@ -1,14 +1,16 @@
-// Live (causal) fusion quality, issue 10 items 0-2 (LABELS slow): the first answer per keyframe
+// Live (causal) fusion quality, issue 10 items 0-3 (LABELS slow): the first answer per keyframe
 // as a drone navigates on it, next to the smoothed trajectory; live answers independent of the
 // replay speed; GNSS denial (error over distance, 95 % coverage); NEES of the live covariances;
-// a straight start with and without gravity. Figures are printed ("measured ...") and asserted
-// against the issue's goals.
+// height (barometer / AGL) observations; a straight start with and without gravity. Figures are
+// printed ("measured ...") and asserted against the issue's goals where met, else at about 1.3x
+// the measured figure.
 // Run: ctest --test-dir build -R fusion/live -V
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <random>
 #include <string>
 
 #include "absl/strings/str_format.h"
@@ -105,15 +107,18 @@ TEST(LiveFusion, Kitti09GnssEveryThirdKeyframe) {
   const int different = CountDifferentLive(slow, fast);
   std::printf("live answers that differ between the two replays: %d of %zu\n", different,
               slow.live.size());
-  // Issue 10's goals (live <= 0.7 m, smoothed <= 0.5 m) are NOT met yet: these bounds are 1.5x
-  // today's measured 1.69 m live / 0.87 m smoothed, a regression guard until the scale-drift
-  // model lands. The replay-speed independence below is met exactly.
-  ExpectAtMost("kitti09_gnss_live_rmse_m", ComputeErrors(*flight, slow.live).rmse_m, 2.5);
-  ExpectAtMost("kitti09_gnss_live_fast_rmse_m", ComputeErrors(*flight, fast.live).rmse_m, 2.5);
-  ExpectAtMost("kitti09_gnss_smoothed_rmse_m", ComputeErrors(*flight, slow.final).rmse_m, 1.3);
+  // Issue 10's goals (live <= 0.7 m, smoothed <= 0.5 m) are NOT met: measured 1.51 m live /
+  // 0.79 m smoothed with the learnt scale-walk rate (1.69 / 0.87 before). The live answer equals
+  // the causal batch optimum of the same model (checked offline: 1.62 vs 1.62 m before the
+  // learnt rate), so the gap is the model (filter vs smoother), not the window. Bounds 1.3x.
+  // The live NEES (3.05, ideal 3) meets the goal [1.5, 6]; the replay-speed independence below
+  // is met exactly.
+  ExpectAtMost("kitti09_gnss_live_rmse_m", ComputeErrors(*flight, slow.live).rmse_m, 1.95);
+  ExpectAtMost("kitti09_gnss_live_fast_rmse_m", ComputeErrors(*flight, fast.live).rmse_m, 1.95);
+  ExpectAtMost("kitti09_gnss_smoothed_rmse_m", ComputeErrors(*flight, slow.final).rmse_m, 1.03);
   const ConsistencyStats c = ComputeConsistency(*flight, slow.live);
-  ExpectAtMost("kitti09_gnss_live_nees", c.nees_mean, 6.0);
-  ExpectAtLeast("kitti09_gnss_live_nees_lower", c.nees_mean, 1.5);
+  ExpectAtMost("kitti09_gnss_live_nees", c.nees_mean, 4.0);
+  ExpectAtLeast("kitti09_gnss_live_nees_lower", c.nees_mean, 2.3);
   EXPECT_EQ(different, 0);
 }
 
@@ -148,14 +153,14 @@ TEST(LiveFusion, Kitti09GnssDenial230m) {
   std::printf("live error at the gap end %.2f m = %.2f %% of %.0f m; 95%% coverage 3D %.2f, "
               "horizontal %.2f\n",
               end_error, 100 * end_error / since_fix, since_fix, c.coverage_95, c.coverage_95_2d);
-  // Issue 10's denial goals (<= 3 % of the distance, 95 % coverage >= 0.9) are NOT met yet
-  // (measured 3.72 %, coverage 0.19, smoothed 3.15 m): the scale is not yet extrapolated by a
-  // drift model and the live covariance does not grow enough in denial. Regression guards at
-  // about 1.5x today's figures until then.
-  ExpectAtMost("kitti09_denial_gap_end_error_pct", 100 * end_error / since_fix, 5.6);
-  ExpectAtLeast("kitti09_denial_coverage95_2d", c.coverage_95_2d, 0.12);
+  // Issue 10's denial goals (<= 3 % of the distance, 95 % coverage >= 0.9) are met with the
+  // scale-walk rate learnt from the session (FusionOptions::learn_scale_walk, live inflation
+  // 2): measured 2.41 %, horizontal coverage 0.96, smoothed 3.04 m (before: 3.72 %, 0.19,
+  // 3.15 m). The bounds are the goals (the error is 1.24x inside), the smoothed 1.3x.
+  ExpectAtMost("kitti09_denial_gap_end_error_pct", 100 * end_error / since_fix, 3.0);
+  ExpectAtLeast("kitti09_denial_coverage95_2d", c.coverage_95_2d, 0.9);
   ExpectAtMost("kitti09_denial_smoothed_rmse_m",
-               ComputeErrors(*flight, r.final, first, end).rmse_m, 4.7);
+               ComputeErrors(*flight, r.final, first, end).rmse_m, 3.95);
 }
 
 TEST(LiveFusion, StreetFlight2km) {
@@ -171,12 +176,49 @@ TEST(LiveFusion, StreetFlight2km) {
   const int different = CountDifferentLive(r, fast);
   std::printf("live answers that differ between the two replays: %d of %zu\n", different,
               r.live.size());
+  // The issue's goals as bounds (measured 1.49 m live, 0.74 m smoothed, NEES 1.75; before the
+  // learnt scale-walk rate 1.40 / 0.74 / 1.92): the live inflation costs the simulator a little.
   ExpectAtMost("street2km_live_rmse_m", ComputeErrors(flight, r.live).rmse_m, 1.5);
   ExpectAtMost("street2km_smoothed_rmse_m", ComputeErrors(flight, r.final).rmse_m, 0.75);
   const ConsistencyStats c = ComputeConsistency(flight, r.live);
-  ExpectAtMost("street2km_live_nees", c.nees_mean, 6.0);
-  ExpectAtLeast("street2km_live_nees_lower", c.nees_mean, 1.5);
+  ExpectAtMost("street2km_live_nees", c.nees_mean, 2.3);
+  ExpectAtLeast("street2km_live_nees_lower", c.nees_mean, 1.35);
   EXPECT_EQ(different, 0);
+}
+
+// Issue 10 item 3: a barometric / AGL height (HeightObservation, 0.5 m noise plus a 0.3 m offset)
+// on every keyframe of a GNSS-only street flight (2 m / 3 m GNSS every 3rd keyframe).
+TEST(LiveFusion, HeightObservationsTightenTheVertical) {
+  StreetFlightOptions o;
+  o.length_m = 1000;
+  o.fixes.fraction = 0;
+  o.gnss.every_n = 3;
+  SyntheticFlight flight = MakeStreetFlight(o);
+  RunOptions run;
+  run.optimize_every = 1;
+  const RunResult without = RunFlight(flight, FusionOptions(), run);
+  std::mt19937_64 rng(1010);
+  std::normal_distribution<double> noise(0.0, 0.5);
+  for (size_t k = 0; k < flight.keyframes.size(); ++k) {
+    HeightObservation h;
+    h.up_m = flight.enu_from_cam[k].translation.z() + 0.3 + noise(rng);
+    h.sigma_m = 0.6;
+    flight.keyframes[k].height = h;
+  }
+  const RunResult with = RunFlight(flight, FusionOptions(), run);
+  PrintRows("1 km street flight, GNSS only", flight, without);
+  PrintRows("1 km street flight, GNSS + height (baro) on every keyframe", flight, with);
+  const ErrorStats a = ComputeErrors(flight, without.live), b = ComputeErrors(flight, with.live);
+  const ErrorStats af = ComputeErrors(flight, without.final), bf = ComputeErrors(flight, with.final);
+  std::printf("vertical RMSE live %.2f -> %.2f m, smoothed %.2f -> %.2f m\n", a.vertical_rmse_m,
+              b.vertical_rmse_m, af.vertical_rmse_m, bf.vertical_rmse_m);
+  // Measured 0.87 -> 0.30 m live (the 0.3 m offset is what remains), 0.38 -> 0.28 m smoothed;
+  // bounds 1.3x. The offset is common to all keyframes but modelled as white noise (no bias
+  // state in the chain), so the smoothed vertical covariance is too small (NEES printed above).
+  ExpectAtMost("height_live_vertical_rmse_m", b.vertical_rmse_m, 0.39);
+  ExpectAtMost("height_smoothed_vertical_rmse_m", bf.vertical_rmse_m, 0.36);
+  EXPECT_LT(b.vertical_rmse_m, 0.6 * a.vertical_rmse_m);
+  EXPECT_LE(b.rmse_m, a.rmse_m);  // the horizontal does not suffer
 }
 
 // The first street is 400 m straight; GNSS (every 3rd keyframe) only, no registration fixes.
@@ -203,8 +245,8 @@ TEST(LiveFusion, StraightStartWithGravityInitializesOnTheStraight) {
               live.count, straight - 20, live.rmse_m);
   EXPECT_EQ(live.not_initialized, 0);
   EXPECT_EQ(final.not_initialized, 0);
-  ExpectAtMost("straight_gravity_live_rmse_m", live.rmse_m, 3.0);
-  ExpectAtMost("straight_gravity_final_rmse_m", final.rmse_m, 1.5);
+  ExpectAtMost("straight_gravity_live_rmse_m", live.rmse_m, 2.55);  // measured 1.97
+  ExpectAtMost("straight_gravity_final_rmse_m", final.rmse_m, 1.06);  // measured 0.81
 }
 
 TEST(LiveFusion, StraightStartWithoutGravityAnswersThePosition) {
@@ -219,11 +261,11 @@ TEST(LiveFusion, StraightStartWithoutGravityAnswersThePosition) {
               live.count, straight - 20, live.rmse_m);
   EXPECT_EQ(live.not_initialized, 0);
   EXPECT_EQ(final.not_initialized, 0);
-  ExpectAtMost("straight_no_gravity_live_rmse_m", live.rmse_m, 3.0);
-  ExpectAtMost("straight_no_gravity_final_rmse_m", final.rmse_m, 1.5);
+  ExpectAtMost("straight_no_gravity_live_rmse_m", live.rmse_m, 3.0);    // measured 2.46
+  ExpectAtMost("straight_no_gravity_final_rmse_m", final.rmse_m, 1.38);  // measured 1.06
   // The position is answered; the covariance stays honest on the straight.
   const ConsistencyStats c = ComputeConsistency(flight, r.live, 20, straight);
-  ExpectAtLeast("straight_no_gravity_live_coverage95", c.coverage_95, 0.8);
+  ExpectAtLeast("straight_no_gravity_live_coverage95", c.coverage_95, 0.9);  // measured 1.00
 }
 
 }  // namespace

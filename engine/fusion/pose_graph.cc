@@ -50,6 +50,7 @@ PoseGraphConfig PoseGraphConfig::Ours(const FusionOptions& o) {
   c.robust_loss_scale = o.robust_loss_scale;
   c.use_attitude = o.use_attitude;
   c.use_gnss = o.use_gnss;
+  c.use_height = o.use_height;
   c.bridge_max_speed_mps = o.bridge_max_speed_mps;
   c.bridge_rotation_sigma_deg = o.bridge_rotation_sigma_deg;
   return c;
@@ -164,6 +165,14 @@ void PoseGraph::BuildFactors() {
                                       1.0 / node.gnss->vertical_sigma_m);
       f.cost.reset(
           internal::PositionPriorCost::Create(node.gnss->position_in_enu, inv_sigma.asDiagonal()));
+      factors_.push_back(std::move(f));
+    }
+    if (c.use_height && node.height) {
+      Factor f;
+      f.kind = Kind::kPosition;
+      f.node_a = k;
+      f.robust = true;
+      f.cost.reset(internal::HeightPriorCost::Create(node.height->up_m, 1.0 / node.height->sigma_m));
       factors_.push_back(std::move(f));
     }
   }

@@ -34,6 +34,7 @@ struct PoseGraphNode {
   NodeLink link_to_previous = NodeLink::kNone;
   std::optional<AttitudeObservation> attitude;
   std::optional<GnssObservation> gnss;
+  std::optional<HeightObservation> height;
   // State (initial value in, estimate out): enu_from_cam and log(m per VO unit).
   Rigid3d enu_from_cam;
   double log_scale = 0;
@@ -61,6 +62,7 @@ struct PoseGraphConfig {
   double robust_loss_scale = 3;
   bool use_attitude = true;
   bool use_gnss = true;
+  bool use_height = true;
   bool use_fix_rotation = true;
   double bridge_max_speed_mps = 15;
   double bridge_rotation_sigma_deg = 15;

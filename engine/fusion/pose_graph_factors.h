@@ -108,6 +108,24 @@ struct PositionPriorCost {
   Eigen::Matrix3d sqrt_information;
 };
 
+// Height (barometer / rangefinder + DEM): residual (1) = (t_up - up) / sigma.
+struct HeightPriorCost {
+  HeightPriorCost(double up_m, double inv_sigma) : up_m(up_m), inv_sigma(inv_sigma) {}
+
+  template <typename T>
+  bool operator()(const T* t_ptr, T* residual) const {
+    residual[0] = (t_ptr[2] - T(up_m)) * T(inv_sigma);
+    return true;
+  }
+
+  static ceres::CostFunction* Create(double up_m, double inv_sigma) {
+    return new ceres::AutoDiffCostFunction<HeightPriorCost, 1, 3>(
+        new HeightPriorCost(up_m, inv_sigma));
+  }
+
+  double up_m, inv_sigma;
+};
+
 // Absolute orientation (fix orientation or IMU attitude): the error rotation q * q_obs^-1 in
 // ENU axes; x, y (tilt) whitened by inv_sigma_tilt, z (yaw) by inv_sigma_yaw (0: unobserved).
 struct RotationPriorCost {

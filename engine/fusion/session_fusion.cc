@@ -31,11 +31,53 @@ absl::StatusOr<std::unique_ptr<SessionFusion>> SessionFusion::Create(const Fusio
   return std::make_unique<SessionFusion>(options);
 }
 
-SessionFusion::SessionFusion(const FusionOptions& options) : options_(options) {}
+SessionFusion::SessionFusion(const FusionOptions& options)
+    : options_(options), scale_walk_sigma_(options.scale_walk_sigma_per_sqrt_100m) {}
 
 PoseGraphConfig SessionFusion::Config() const {
-  return options_.method == FusionMethod::kPaperScale ? PoseGraphConfig::Paper(options_)
-                                                      : PoseGraphConfig::Ours(options_);
+  if (options_.method == FusionMethod::kPaperScale) return PoseGraphConfig::Paper(options_);
+  PoseGraphConfig config = PoseGraphConfig::Ours(options_);
+  if (options_.vo_edge_model == VoEdgeModel::kSim3) {
+    config.scale_walk_sigma_per_sqrt_100m = scale_walk_sigma_;
+  }
+  return config;
+}
+
+double SessionFusion::LearnScaleWalk(const GraphInput& input,
+                                     const std::vector<PoseGraphNode>& nodes,
+                                     const ChainMarginals& marginals) const {
+  if (!options_.learn_scale_walk || options_.method != FusionMethod::kPoseGraph ||
+      options_.vo_edge_model != VoEdgeModel::kSim3) {
+    return 0;
+  }
+  // Log-scale change over consecutive VO stretches of about stretch_m metres (long enough that
+  // the smoothing of the solution shrinks the changes little, short enough to count many).
+  double sum_dl2 = 0, hundreds = 0;
+  size_t start = 0;
+  double metres = 0;
+  for (size_t i = 1; i < nodes.size(); ++i) {
+    if (input.nodes[i].link_to_previous != NodeLink::kVo) {
+      start = i;
+      metres = 0;
+      continue;
+    }
+    const Rigid3d rel = input.nodes[i - 1].vo_from_cam.Inverse() * input.nodes[i].vo_from_cam;
+    metres += std::exp(nodes[i - 1].log_scale) * rel.translation.norm();
+    if (metres >= options_.scale_walk_learning_stretch_m) {
+      const double dl = nodes[i].log_scale - nodes[start].log_scale;
+      // EM-style: the expected squared change includes the solution's uncertainty of both ends
+      // (their correlation over a stretch is neglected: a slight over-estimate).
+      sum_dl2 += dl * dl + marginals.covariance[i](6, 6) + marginals.covariance[start](6, 6);
+      hundreds += metres / 100.0;
+      start = i;
+      metres = 0;
+    }
+  }
+  const double prior = options_.scale_walk_sigma_per_sqrt_100m;
+  const double w0 = options_.scale_walk_prior_weight_100m;
+  const double sigma = std::sqrt((w0 * prior * prior + sum_dl2) / (w0 + hundreds));
+  return std::clamp(sigma, options_.scale_walk_learned_min_factor * prior,
+                    options_.scale_walk_learned_max_factor * prior);
 }
 
 int SessionFusion::FindKeyframe(uint64_t seq) const {
@@ -64,10 +106,12 @@ SessionFusion::GraphInput SessionFusion::BuildGraphInput(int first, int last,
     node.link_to_previous = linked ? LinkBetween(k - 1, k) : NodeLink::kNone;
     if (r.input.attitude) node.attitude.emplace(*r.input.attitude);
     if (r.input.gnss) node.gnss.emplace(*r.input.gnss);
+    if (r.input.height) node.height.emplace(*r.input.height);
     node.enu_from_cam = r.enu_from_cam;
     node.log_scale = r.log_scale;
     in.keyframe_of_node.push_back(k);
   };
+  in.config = Config();
   const int b = first - 1;
   if (b >= 0 && keyframes_[b].has_covariance && LinkBetween(b, first) != NodeLink::kNone) {
     add_node(b);
@@ -327,7 +371,9 @@ absl::StatusOr<FusedPose> SessionFusion::AddKeyframe(const KeyframeInput& keyfra
   } else {
     GraphInput input = BuildGraphInput(k, k + 1, true);
     PoseGraph graph(Config(), input.nodes, input.fixes, input.boundary, input.boundary_gradient);
-    if (options_.use_attitude && keyframe.attitude) graph.Solve(options_.window_max_iterations);
+    if ((options_.use_attitude && keyframe.attitude) || (options_.use_height && keyframe.height)) {
+      graph.Solve(options_.window_max_iterations);
+    }
     WriteBack(input, graph, graph.Marginals(), true);
   }
   return MakePose(k, true);
@@ -426,20 +472,30 @@ void SessionFusion::MaybeSchedule(int k) {
   scheduled_ = std::move(solve);
 }
 
-void SessionFusion::SolveFull(FullSolve* solve) const {
+void SessionFusion::SolveFull(FullSolve* solve, bool feeds_live) const {
   GraphInput& input = solve->input;
   // Robust solve, gate, then rebuild at the solution (edge sigmas follow the solved scales, so
   // the result does not depend on the starting point) and re-solve without the rejected fixes.
-  PoseGraph first_pass(Config(), input.nodes, input.fixes, input.boundary,
-                       input.boundary_gradient);
+  // The first pass uses the prior scale-walk rate, the second the rate measured on the first
+  // (FusionOptions::learn_scale_walk): every full solution is a function of its data alone.
+  PoseGraphConfig config = input.config;
+  if (options_.method == FusionMethod::kPoseGraph && options_.vo_edge_model == VoEdgeModel::kSim3) {
+    config.scale_walk_sigma_per_sqrt_100m = options_.scale_walk_sigma_per_sqrt_100m;
+  }
+  PoseGraph first_pass(config, input.nodes, input.fixes, input.boundary, input.boundary_gradient);
   first_pass.Solve(options_.full_max_iterations);
   const std::vector<double> residuals = first_pass.FixResiduals();
   for (size_t j = 0; j < residuals.size(); ++j) {
     input.fixes[j].enabled = residuals[j] <= options_.outlier_gate_sigma;
   }
+  solve->learned_scale_walk = LearnScaleWalk(input, first_pass.nodes(), first_pass.Marginals());
+  if (solve->learned_scale_walk > 0) {
+    config.scale_walk_sigma_per_sqrt_100m =
+        (feeds_live ? options_.scale_walk_live_inflation : 1.0) * solve->learned_scale_walk;
+  }
   std::vector<PoseGraphNode> solved = first_pass.nodes();
   if (input.boundary) solved[0] = input.nodes[0];  // the boundary prior is anchored there
-  PoseGraph graph(Config(), std::move(solved), input.fixes, input.boundary,
+  PoseGraph graph(config, std::move(solved), input.fixes, input.boundary,
                   input.boundary_gradient);
   graph.Solve(options_.full_max_iterations);
   solve->marginals = graph.Marginals();
@@ -510,12 +566,13 @@ void SessionFusion::SolveScheduled() {
     work.snapshot_size = scheduled_->snapshot_size;
     work.id = scheduled_->id;
   }
-  SolveFull(&work);
+  SolveFull(&work, /*feeds_live=*/true);
   std::lock_guard<std::mutex> lock(mu_);
   if (!scheduled_ || scheduled_->id != work.id) return;  // dropped meanwhile
   scheduled_->nodes = std::move(work.nodes);
   scheduled_->marginals = std::move(work.marginals);
   scheduled_->fix_enabled = std::move(work.fix_enabled);
+  scheduled_->learned_scale_walk = work.learned_scale_walk;
   scheduled_->solved = true;
   WriteSmoothed(*scheduled_);
   ++full_optimizations_;
@@ -544,6 +601,10 @@ int SessionFusion::ApplyScheduled() {
     if (rec.inlier) last_fix_source_ = rec.fix.source;
   }
   RebuildConstraintTimes();
+  // The drift rate this solution measured: the live graphs use it from now on.
+  if (s.learned_scale_walk > 0) {
+    scale_walk_sigma_ = options_.scale_walk_live_inflation * s.learned_scale_walk;
+  }
   // Keyframes after the snapshot: propagate from the solution (the caller re-solves them).
   for (int k = stamp; k < static_cast<int>(keyframes_.size()); ++k) {
     if (keyframes_[k].has_state && LinkBetween(k - 1, k) == NodeLink::kVo) PropagateTo(k);
@@ -574,7 +635,7 @@ std::vector<FusedPose> SessionFusion::Optimize() {
       work->id = scheduled_->id;
     }
   }
-  if (work) SolveFull(&*work);
+  if (work) SolveFull(&*work, /*feeds_live=*/true);
   if (work && [&] {
         std::lock_guard<std::mutex> lock(mu_);
         return scheduled_ && scheduled_->id == work->id;
@@ -583,6 +644,7 @@ std::vector<FusedPose> SessionFusion::Optimize() {
     scheduled_->nodes = std::move(work->nodes);
     scheduled_->marginals = std::move(work->marginals);
     scheduled_->fix_enabled = std::move(work->fix_enabled);
+    scheduled_->learned_scale_walk = work->learned_scale_walk;
     scheduled_->solved = true;
     WriteSmoothed(*scheduled_);
     ++full_optimizations_;
@@ -605,7 +667,7 @@ std::vector<FusedPose> SessionFusion::Optimize() {
     }
   }
   if (work) {
-    SolveFull(&*work);
+    SolveFull(&*work, /*feeds_live=*/false);
     std::lock_guard<std::mutex> lock(mu_);
     WriteSmoothed(*work);
     ++full_optimizations_;

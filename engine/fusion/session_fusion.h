@@ -30,6 +30,8 @@ struct FusionStats {
   size_t segments_initialized = 0;
   size_t full_optimizations = 0;
   double last_full_optimization_ms = 0;
+  // Log-scale random-walk sigma the live state uses now (learnt, FusionOptions).
+  double scale_walk_sigma_per_sqrt_100m = 0;
 };
 
 // Thread-safe: all methods may be called concurrently; Optimize() solves outside the lock, so
@@ -138,6 +140,7 @@ class SessionFusion {
     std::vector<int> fix_record;  // FixRecord index per graph fix
     std::optional<Matrix7d> boundary;
     Vector7d boundary_gradient = Vector7d::Zero();
+    PoseGraphConfig config;  // captured with the snapshot (the learnt rates of that moment)
   };
   // One full optimization: the snapshot (captured under the lock) and its solution.
   struct FullSolve {
@@ -149,6 +152,7 @@ class SessionFusion {
     std::vector<PoseGraphNode> nodes;
     std::vector<bool> fix_enabled;
     ChainMarginals marginals;
+    double learned_scale_walk = 0;  // > 0: learnt from this solution (applied with it)
   };
 
   int FindKeyframe(uint64_t seq) const;
@@ -159,8 +163,9 @@ class SessionFusion {
   void PropagateTo(int k);
   // `min_first` >= 0: the window starts no later than that keyframe.
   void SolveWindow(int min_first = -1);
-  // Robust two-pass full solve of `solve->input` (no lock needed).
-  void SolveFull(FullSolve* solve) const;
+  // Robust two-pass full solve of `solve->input` (no lock needed). `feeds_live`: a scheduled
+  // snapshot, whose second pass uses the live (inflated) learnt rate.
+  void SolveFull(FullSolve* solve, bool feeds_live) const;
   // Writes a solution into the smoothed (reported) states, recording moved poses as unreported.
   void WriteSmoothed(const FullSolve& solve);
   // Solves the scheduled snapshot unless already solved (takes optimize_mu_, then mu_ briefly).
@@ -183,6 +188,9 @@ class SessionFusion {
   std::vector<FusedPose> ChangedPoses(const std::vector<int>& keyframes,
                                       const std::vector<FusedPose>& before) const;
   PoseGraphConfig Config() const;
+  // The log-scale random-walk rate measured on a solved trajectory (0: not measurable).
+  double LearnScaleWalk(const GraphInput& input, const std::vector<PoseGraphNode>& nodes,
+                        const ChainMarginals& marginals) const;
 
   const FusionOptions options_;
   mutable std::mutex mu_;
@@ -202,6 +210,7 @@ class SessionFusion {
   FixSource last_fix_source_ = FixSource::kNone;
   size_t full_optimizations_ = 0;
   double last_full_ms_ = 0;
+  double scale_walk_sigma_ = 0;  // the live state's (learnt) log-scale walk, per sqrt(100 m)
 };
 
 }  // namespace geoloc

@@ -322,6 +322,7 @@ FusionStats SessionFusion::stats() const {
   for (const SegmentRecord& seg : segments_) s.segments_initialized += seg.initialized;
   s.full_optimizations = full_optimizations_;
   s.last_full_optimization_ms = last_full_ms_;
+  s.scale_walk_sigma_per_sqrt_100m = scale_walk_sigma_;
   return s;
 }
 

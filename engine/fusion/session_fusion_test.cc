@@ -111,6 +111,43 @@ TEST(SessionFusion, RejectsBadInput) {
   EXPECT_TRUE(fusion.AddFix(fix).ok());
   EXPECT_EQ(fusion.size(), 1u);
   EXPECT_EQ(fusion.PoseOf(12345).status().code(), absl::StatusCode::kNotFound);
+  KeyframeInput bad_height = f.keyframes[2];
+  bad_height.height = HeightObservation{10, 0};  // sigma must be > 0
+  EXPECT_EQ(fusion.AddKeyframe(bad_height).status().code(), absl::StatusCode::kInvalidArgument);
+  bad_height.height = HeightObservation{NAN, 1};
+  EXPECT_EQ(fusion.AddKeyframe(bad_height).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_FALSE(SessionFusion::Create([] {
+                 FusionOptions o;
+                 o.scale_walk_learned_max_factor = 0.1;  // below the min factor
+                 return o;
+               }())
+                   .ok());
+}
+
+// The scale-walk rate learnt from the session follows the VO's actual log-scale random walk
+// (GNSS every 3rd keyframe, 2 m; no deterministic drift), and is the prior without learning.
+TEST(SessionFusion, LearnsTheScaleWalkRateOfTheSession) {
+  auto learnt = [](double walk_pct, bool learn, double length_m = 1200) {
+    StreetFlightOptions o;
+    o.length_m = length_m;
+    o.fixes.fraction = 0;
+    o.gnss.every_n = 3;
+    o.vo.scale_drift_pct_per_100m = 0;
+    o.vo.scale_walk_pct_per_sqrt100m = walk_pct;
+    FusionOptions options;
+    options.learn_scale_walk = learn;
+    options.scale_walk_live_inflation = 1;
+    return RunFlight(fusion_testing::MakeStreetFlight(o), options).stats.scale_walk_sigma_per_sqrt_100m;
+  };
+  const double low = learnt(1, true), high = learnt(8, true);
+  std::printf("learnt scale walk: true 0.01 -> %.4f, true 0.08 -> %.4f per sqrt(100 m)\n", low,
+              high);
+  // The prior (0.03, weight 300 m) and the solution's variance pull both towards 0.03.
+  EXPECT_GT(high, 2 * low);
+  EXPECT_GT(high, 0.045);
+  EXPECT_LT(high, 0.12);
+  EXPECT_LT(low, 0.03);
+  EXPECT_EQ(learnt(8, false, 300), FusionOptions().scale_walk_sigma_per_sqrt_100m);
 }
 
 TEST(SessionFusion, OutOfOrderFixesGiveTheInOrderResult) {

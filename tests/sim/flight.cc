@@ -232,6 +232,13 @@ absl::Status RunFlight(const World& w, const FlightOptions& o) {
   GEOLOC_RETURN_IF_ERROR(Write(dir / "vo.csv", vo_csv));
   GEOLOC_RETURN_IF_ERROR(Write(dir / "gnss.csv", gnss_csv));
   GEOLOC_RETURN_IF_ERROR(Write(dir / "attitude.csv", att_csv));
+  // The camera mount the trajectory used (camera tilted info.tilt_deg below the body x axis), so
+  // the client sends body_from_cam and the server turns attitude.csv into camera attitude priors.
+  const Eigen::Quaterniond mount(BodyFromCam(DegToRad(info.tilt_deg)));
+  GEOLOC_RETURN_IF_ERROR(
+      Write(dir / "camera_mount.csv",
+            absl::StrFormat("qw,qx,qy,qz\n%.9f,%.9f,%.9f,%.9f\n", mount.w(), mount.x(), mount.y(),
+                            mount.z())));
   GEOLOC_RETURN_IF_ERROR(Write(dir / "detections.csv", det_csv));
   GEOLOC_RETURN_IF_ERROR(Write(dir / "map_points.csv", mp_csv));
   GEOLOC_RETURN_IF_ERROR(Write(dir / "groundtruth.csv", gt_csv));

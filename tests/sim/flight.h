@@ -1,6 +1,6 @@
 // One simulated flight over a World, written as the client's flight directory (camera.yaml,
-// frames/, vo.csv, gnss.csv, attitude.csv, detections.csv, map_points.csv) plus ground truth
-// (groundtruth.csv, objects_truth.csv, objects_truth_tracks.csv) and flight.json.
+// frames/, vo.csv, gnss.csv, attitude.csv, camera_mount.csv, detections.csv, map_points.csv) plus
+// ground truth (groundtruth.csv, objects_truth.csv, objects_truth_tracks.csv) and flight.json.
 #pragma once
 
 #include <cstdint>

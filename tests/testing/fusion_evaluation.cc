@@ -129,7 +129,7 @@ ErrorStats ComputeErrors(const SyntheticFlight& flight, const std::vector<FusedP
                          int first, int last) {
   ErrorStats s;
   if (last < 0 || last > static_cast<int>(poses.size())) last = static_cast<int>(poses.size());
-  double sum2 = 0, head2 = 0;
+  double sum2 = 0, head2 = 0, up2 = 0;
   std::vector<double> scale_err;
   for (int k = first; k < last; ++k) {
     const FusedPose& p = poses[k];
@@ -141,6 +141,8 @@ ErrorStats ComputeErrors(const SyntheticFlight& flight, const std::vector<FusedP
     s.localized += p.state == PoseState::kLocalized;
     const double e = PositionError(flight, p, k);
     sum2 += e * e;
+    const double up = p.enu_from_cam.translation.z() - flight.enu_from_cam[k].translation.z();
+    up2 += up * up;
     s.max_m = std::max(s.max_m, e);
     const double h = HeadingErrorDeg(flight, p, k);
     head2 += h * h;
@@ -150,6 +152,7 @@ ErrorStats ComputeErrors(const SyntheticFlight& flight, const std::vector<FusedP
   }
   if (s.count > 0) {
     s.rmse_m = std::sqrt(sum2 / s.count);
+    s.vertical_rmse_m = std::sqrt(up2 / s.count);
     s.heading_rmse_deg = std::sqrt(head2 / s.count);
   }
   s.scale_error_median_pct = Percentile(scale_err, 50);

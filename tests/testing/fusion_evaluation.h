@@ -40,6 +40,7 @@ struct ErrorStats {
   int not_initialized = 0;
   int localized = 0;
   double rmse_m = 0, max_m = 0;
+  double vertical_rmse_m = 0;   // up component alone
   double heading_rmse_deg = 0;  // rotation error about ENU up
   double scale_error_median_pct = 0, scale_error_p90_pct = 0;
 };
