@@ -103,6 +103,18 @@ fusion:
   vo_translation_sigma_floor_m: 0.02
   # Log-scale random walk (sim3 edges)
   scale_walk_sigma_per_sqrt_100m: 0.03
+  # Learn the session's scale-walk rate from each full solve (blended with the prior)
+  learn_scale_walk: true
+  # Stretch the log-scale change is measured over
+  scale_walk_learning_stretch_m: 100
+  # Weight of the prior rate, in 100 m of data
+  scale_walk_prior_weight_100m: 3
+  # Learnt rate at least this x the prior
+  scale_walk_learned_min_factor: 0.5
+  # Learnt rate at most this x the prior
+  scale_walk_learned_max_factor: 5
+  # Live filter's rate = learnt rate x this
+  scale_walk_live_inflation: 2
   # Fixes needed to initialise a VO segment
   min_fixes_to_initialize: 3
   # Robust Umeyama inlier threshold
@@ -135,6 +147,8 @@ fusion:
   changed_pose_threshold_deg: 0.1
   # GNSS as absolute priors (robust loss)
   use_gnss: true
+  # Height observations as vertical priors (robust loss)
+  use_height: true
   # GNSS may initialise a segment without fixes
   initialize_from_gnss: true
   # IMU tilt (and yaw if given) priors
@@ -176,7 +190,7 @@ ortho:
     # SIFT contrast threshold
     sift_contrast_threshold: 0.02
     # CLAHE clip limit of the grey image before detection (0 = off)
-    clahe_clip_limit: 0
+    clahe_clip_limit: 2
     # CLAHE tile side, pixels
     clahe_tile_px: 128
     # AKAZE detector threshold
@@ -265,7 +279,7 @@ ortho:
   # PnP with the attitude prior as a soft term
   use_attitude_prior_in_pose: true
   # sub-pixel refinement of the inliers' ortho positions (kept when it lowers the RMS)
-  refine_points: false
+  refine_points: true
   refinement:
     # refinement template half side, pixels
     patch_radius_px: 8

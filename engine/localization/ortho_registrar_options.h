@@ -19,8 +19,14 @@ enum class OrthoModel { kHomography, kAffine };
 
 struct OrthoRegistrarOptions {
   // Keyframe features; the map side uses the stored features of the same detector, or
-  // extracts them from the tile images (cached) when none are stored.
-  FeatureOptions features;
+  // extracts them from the tile images (cached) when none are stored. CLAHE (clip 2) before
+  // detection on the keyframe and the upsampled ortho: on the simulator's strongest appearance
+  // gap 84 % registered instead of 69.5 %, and smaller errors on the real NGI / ODM pairs.
+  FeatureOptions features = [] {
+    FeatureOptions f;
+    f.clahe_clip_limit = 2;
+    return f;
+  }();
   bool root_sift = true;
   int tile_max_features = 4000;  // map-side extraction when no features are stored
   MatchOptions matching;         // ratio 0.8 + mutual check
@@ -88,7 +94,7 @@ struct OrthoRegistrarOptions {
   // Sub-pixel refinement of the inliers' ortho positions by local gradient alignment
   // (point_refinement.h) on rectified views; the refined pose is kept only when its
   // reprojection RMS is lower than the unrefined pose's.
-  bool refine_points = false;
+  bool refine_points = true;
   PointRefinementOptions refinement;
   std::vector<double> scale_search_agl_m = {30, 60, 120, 15};
 

@@ -121,6 +121,59 @@ void BM_OrthoRegistration(benchmark::State& state) {
 }
 BENCHMARK(BM_OrthoRegistration)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->MinTime(3.0);
 
+// A 4000x3000 photo (the "4000x3000 photos no slower than 1 s on one core"): the same
+// lens scaled up (focal 3125 px), 40 m above the 0.1 m ortho with an attitude prior, JPEG decode
+// included. Two photos, rendered once.
+struct PhotoFixture {
+  PhotoFixture() {
+    Fixture& f = GetFixture();
+    camera.K = cv::Matx33d(3125, 0, 1999.5, 0, 3125, 1499.5, 0, 0, 1);
+    camera.dist = (cv::Mat_<double>(1, 5) << -0.05, 0.01, 0, 0, 0);
+    camera.width = 4000;
+    camera.height = 3000;
+    for (int i = 0; i < 2; ++i) {
+      const Rigid3d truth = testing::LookDownPose(-10 + 20.0 * i, 5 - 10.0 * i, 40, 30.0 + 90 * i, 4);
+      const cv::Mat frame = f.scene.Render(truth, camera, 50 + i);
+      std::vector<uchar> jpeg;
+      cv::imencode(".jpg", frame, jpeg, {cv::IMWRITE_JPEG_QUALITY, 90});
+      jpegs.emplace_back(jpeg.begin(), jpeg.end());
+      OrthoPrior prior;
+      prior.position_in_enu = truth.translation + Eigen::Vector3d(4, -3, 1);
+      prior.horizontal_sigma_m = 5;
+      prior.height_known = true;
+      prior.enu_from_cam = truth.rotation;
+      prior.attitude_sigma_deg = 0.5;
+      priors.push_back(prior);
+    }
+  }
+  CameraModel camera;
+  std::vector<std::string> jpegs;
+  std::vector<OrthoPrior> priors;
+};
+
+void BM_OrthoRegistrationPhoto4000(benchmark::State& state) {
+  static PhotoFixture* p = new PhotoFixture;
+  Fixture& f = GetFixture();
+  for (size_t i = 0; i < p->jpegs.size(); ++i) {
+    (void)f.registrar->RegisterEncoded(p->jpegs[i], p->camera, p->priors[i], {});
+  }
+  std::vector<double> total, features;
+  int64_t n = 0, ok = 0;
+  for (auto _ : state) {
+    const size_t i = static_cast<size_t>(n++) % p->jpegs.size();
+    auto r = f.registrar->RegisterEncoded(p->jpegs[i], p->camera, p->priors[i], {});
+    if (r.ok()) {
+      ok += r->success;
+      total.push_back(r->timings.total_ms);
+      features.push_back(r->timings.features_ms);
+    }
+  }
+  state.counters["total_ms"] = Median(total);
+  state.counters["features_ms"] = Median(features);
+  state.counters["success"] = static_cast<double>(ok) / std::max<int64_t>(1, n);
+}
+BENCHMARK(BM_OrthoRegistrationPhoto4000)->Unit(benchmark::kMillisecond)->MinTime(3.0);
+
 // Feature extraction alone (the reference), full 1280x720 frame and the resampled frame
 // the registrar extracts from (0.7 * ortho GSD / frame GSD, about 0.57 here).
 void BM_FeatureExtraction(benchmark::State& state) {

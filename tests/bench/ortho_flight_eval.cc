@@ -130,7 +130,7 @@ int Main(int argc, char** argv) {
   value("--ransac-px", "OrthoRegistrarOptions.ransac_threshold_px")->check(CLI::PositiveNumber);
   value("--min-edge", "OrthoRegistrarOptions.min_edge_correlation")->check(CLI::Number);
   value("--tilts", "OrthoRegistrarOptions.features.affine_tilts")->check(CLI::NonNegativeNumber);
-  flag("--refine", "OrthoRegistrarOptions.refine_points (sub-pixel refinement)");
+  flag("--no-refine", "OrthoRegistrarOptions.refine_points = false (no sub-pixel refinement)");
   value("--clahe", "OrthoRegistrarOptions.features.clahe_clip_limit (0 = off)")
       ->check(CLI::NonNegativeNumber);
   flag("--no-mutual", "No mutual nearest-neighbour check");
@@ -184,7 +184,7 @@ int Main(int argc, char** argv) {
   if (flags.count("--min-edge")) options.min_edge_correlation = D(flags["--min-edge"]);
   if (flags.count("--tilts")) options.features.affine_tilts = static_cast<int>(D(flags["--tilts"]));
   if (flags.count("--clahe")) options.features.clahe_clip_limit = D(flags["--clahe"]);
-  if (flags.count("--refine")) options.refine_points = true;
+  if (flags.count("--no-refine")) options.refine_points = false;
   if (flags.count("--no-mutual")) options.matching.mutual = false;
   if (flags.count("--max-upsample")) options.max_ortho_upsample = D(flags["--max-upsample"]);
   if (flags.count("--min-view-px")) options.min_view_px = D(flags["--min-view-px"]);
