@@ -54,6 +54,7 @@ struct PositionPrior {
   Eigen::Vector3d position_in_enu = Eigen::Vector3d::Zero();
   double horizontal_sigma_m = 30;  // 1-sigma, > 0
   bool height_known = false;       // position_in_enu.z() is the camera's ENU up
+  double vertical_sigma_m = 0;     // 1-sigma of that height, >= 0; 0 = not given
 };
 
 // Camera attitude prior (IMU + mount, gimbal, or the fused pose), camera axes in map ENU.

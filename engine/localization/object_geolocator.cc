@@ -135,6 +135,34 @@ std::vector<int> Dbscan(const std::vector<Eigen::Vector2d>& points, double eps, 
   return label;
 }
 
+std::optional<double> ObjectGeolocator::PoseVarianceOfGroundPoint(
+    const OrthoRegistration& registration, const CameraModel& camera, const DetectionBox& box,
+    const Terrain& terrain, const Eigen::Vector3d& ground) const {
+  // Numerical Jacobian of the ground point's (east, north) with respect to the pose's
+  // [east, north, up, rot_east, rot_north, rot_up] (rotation a small left perturbation, as in
+  // OrthoRegistration::covariance); half the trace of J C J^T is the per-axis variance.
+  Eigen::Matrix<double, 2, 6> J;
+  constexpr double kStepM = 0.05, kStepRad = 2e-4;
+  for (int k = 0; k < 6; ++k) {
+    Rigid3d perturbed = registration.enu_from_cam;
+    const double step = k < 3 ? kStepM : kStepRad;
+    if (k < 3) {
+      perturbed.translation[k] += step;
+    } else {
+      perturbed.rotation =
+          Eigen::Quaterniond(Eigen::AngleAxisd(step, Eigen::Vector3d::Unit(k - 3))) *
+          perturbed.rotation;
+    }
+    std::optional<Eigen::Vector3d> moved =
+        ObjectGroundPoint(perturbed, camera, box, terrain, options_);
+    if (!moved) return std::nullopt;
+    J.col(k) = (moved->head<2>() - ground.head<2>()) / step;
+  }
+  const Eigen::Matrix2d cov = J * registration.covariance * J.transpose();
+  if (!cov.allFinite()) return std::nullopt;
+  return 0.5 * cov.trace();
+}
+
 void ObjectGeolocator::Add(const ObjectObservation& observation) {
   Track& track = tracks_[observation.track_id];
   if (!observation.class_name.empty()) track.class_name = observation.class_name;
@@ -164,6 +192,12 @@ int ObjectGeolocator::AddDetections(const OrthoRegistration& registration,
     observation.class_name = box.class_name;
     observation.point_enu = *ground;
     observation.sigma_m = std::sqrt(pixel_m * pixel_m + 0.5 * registration_cov.trace());
+    if (options_.propagate_pose_covariance) {
+      if (std::optional<double> pose_var =
+              PoseVarianceOfGroundPoint(registration, camera, box, ground_model, *ground)) {
+        observation.sigma_m = std::sqrt(pixel_m * pixel_m + *pose_var);
+      }
+    }
     Add(observation);
     ++added;
   }
@@ -207,12 +241,24 @@ std::optional<ObjectEstimate> ObjectGeolocator::Estimate(uint64_t track_id) cons
   const double n = static_cast<double>(members.size());
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
   double mean_sigma2 = 0;
-  for (int i : members) {
-    mean += obs[i].point_enu;
-    mean_sigma2 += obs[i].sigma_m * obs[i].sigma_m;
+  if (options_.propagate_pose_covariance) {
+    // Inverse-variance weighted centre; mean_sigma2 is the harmonic mean of the variances.
+    double weights = 0;
+    for (int i : members) {
+      const double w = 1.0 / std::max(obs[i].sigma_m * obs[i].sigma_m, 1e-6);
+      mean += w * obs[i].point_enu;
+      weights += w;
+    }
+    mean /= weights;
+    mean_sigma2 = n / weights;
+  } else {
+    for (int i : members) {
+      mean += obs[i].point_enu;
+      mean_sigma2 += obs[i].sigma_m * obs[i].sigma_m;
+    }
+    mean /= n;
+    mean_sigma2 /= n;
   }
-  mean /= n;
-  mean_sigma2 /= n;
   Eigen::Matrix2d spread = Eigen::Matrix2d::Zero();
   double up_var = 0;
   for (int i : members) {

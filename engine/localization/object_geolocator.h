@@ -39,6 +39,11 @@ struct ObjectGeolocatorOptions {
   double pixel_sigma_px = 3;              // uncertainty of the contact point in the image
   double min_sigma_m = 0.1;               // floor of the centre's sigma (registration bias)
   int max_observations_per_track = 1000;  // oldest dropped beyond this
+  // Each observation's sigma from the registration's full 6-DoF covariance carried through the
+  // ray-terrain intersection (position, height and rotation: a tilted ray's ground point moves
+  // with the camera height and the rotation), and the centre an inverse-variance weighted mean
+  // of the cluster. Off: sigma from the horizontal position covariance, plain mean.
+  bool propagate_pose_covariance = true;
 
   absl::Status Validate() const;
 };
@@ -116,6 +121,13 @@ class ObjectGeolocator {
   std::vector<uint64_t> TrackIds() const;
 
  private:
+  // Variance per horizontal axis of `ground` (the detection's ground point through
+  // `registration`) from the registration's pose covariance; nullopt when a perturbed ray
+  // misses the terrain.
+  std::optional<double> PoseVarianceOfGroundPoint(const OrthoRegistration& registration,
+                                                  const CameraModel& camera,
+                                                  const DetectionBox& box, const Terrain& terrain,
+                                                  const Eigen::Vector3d& ground) const;
   struct Track {
     std::string class_name;
     std::vector<ObjectObservation> observations;

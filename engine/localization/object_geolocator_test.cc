@@ -141,5 +141,82 @@ TEST(ObjectGeolocatorTest, AddDetectionsAndChangeDrivenReports) {
   EXPECT_FALSE(bad.Validate().ok());
 }
 
+// The observation sigma from the pose covariance against Monte Carlo: poses drawn from the
+// registration's 6-DoF covariance (a 25 deg oblique camera, 3 m of height sigma as when the
+// height came from GNSS, 0.3 deg of rotation), each detection's ray cast onto the ground; the
+// propagated per-axis variance matches the sampled one within 10 %. Then the weighted centre:
+// a track seen once by a poor registration (5 m off) and four times by good ones lands nearer
+// the good ones than the plain mean does.
+TEST(ObjectGeolocatorTest, PoseCovarianceCarriedToTheGroundPoint) {
+  const CameraModel camera = Camera();
+  OrthoRegistration registration;
+  registration.success = true;
+  registration.enu_from_cam = Rigid3d(
+      Eigen::Quaterniond(Eigen::AngleAxisd(25 * M_PI / 180, Eigen::Vector3d::UnitX())) *
+          Nadir(0, 0, 0).rotation,
+      Eigen::Vector3d(10, -5, 40));
+  Eigen::Matrix<double, 6, 1> sd;
+  sd << 0.2, 0.15, 3.0, 0.3 * M_PI / 180, 0.3 * M_PI / 180, 0.2 * M_PI / 180;
+  Eigen::Matrix<double, 6, 6> cov = sd.cwiseAbs2().asDiagonal();
+  cov(0, 4) = cov(4, 0) = 0.5 * sd(0) * sd(4);  // some coupling
+  registration.covariance = cov;
+  DetectionBox box;
+  box.track_id = 1;
+  box.x_min_px = 900, box.x_max_px = 960, box.y_min_px = 150, box.y_max_px = 190;
+  ObjectGeolocatorOptions options;
+  options.pixel_sigma_px = 1e-6;
+  options.min_sigma_m = 0;
+  const FlatTerrain ground(0.0);
+  ObjectGeolocator geolocator(options);
+  ASSERT_EQ(geolocator.AddDetections(registration, camera, {box}, &ground), 1);
+  const std::optional<ObjectEstimate> one = geolocator.Estimate(1);
+  ASSERT_TRUE(one.has_value());
+  const double propagated_var = one->sigma_m * one->sigma_m;  // one observation, no floor
+
+  const Eigen::LLT<Eigen::Matrix<double, 6, 6>> llt(cov);
+  std::mt19937 rng(11);
+  std::normal_distribution<double> n01;
+  const std::optional<Eigen::Vector3d> centre =
+      ObjectGroundPoint(registration.enu_from_cam, camera, box, ground, options);
+  ASSERT_TRUE(centre.has_value());
+  Eigen::Matrix2d sampled = Eigen::Matrix2d::Zero();
+  const int kSamples = 20000;
+  for (int i = 0; i < kSamples; ++i) {
+    Eigen::Matrix<double, 6, 1> z;
+    for (int k = 0; k < 6; ++k) z(k) = n01(rng);
+    const Eigen::Matrix<double, 6, 1> d = llt.matrixL() * z;
+    Rigid3d pose = registration.enu_from_cam;
+    pose.translation += d.head<3>();
+    pose.rotation = Eigen::Quaterniond(Eigen::AngleAxisd(d.tail<3>().norm(),
+                                                         d.tail<3>().normalized())) *
+                    pose.rotation;
+    const std::optional<Eigen::Vector3d> p = ObjectGroundPoint(pose, camera, box, ground, options);
+    ASSERT_TRUE(p.has_value());
+    const Eigen::Vector2d e = p->head<2>() - centre->head<2>();
+    sampled += e * e.transpose() / kSamples;
+  }
+  const double sampled_var = 0.5 * sampled.trace();
+  EXPECT_NEAR(propagated_var / sampled_var, 1.0, 0.10)
+      << "propagated " << propagated_var << " sampled " << sampled_var;
+  // The height sigma dominates for this tilted ray: far more than the 0.25 m of position alone.
+  EXPECT_GT(std::sqrt(propagated_var), 1.0);
+
+  // Weighted centre: four good observations near (0, 0), one poor one 3 m east.
+  ObjectGeolocator weighted(options);
+  ObjectGeolocatorOptions plain_options = options;
+  plain_options.propagate_pose_covariance = false;
+  ObjectGeolocator plain(plain_options);
+  for (int i = 0; i < 5; ++i) {
+    ObjectObservation o;
+    o.track_id = 2;
+    o.point_enu = i < 4 ? Eigen::Vector3d(0.05 * i, 0, 0) : Eigen::Vector3d(3, 0, 0);
+    o.sigma_m = i < 4 ? 0.2 : 2.0;
+    weighted.Add(o);
+    plain.Add(o);
+  }
+  EXPECT_LT(weighted.Estimate(2)->position_enu.x(), 0.2);
+  EXPECT_NEAR(plain.Estimate(2)->position_enu.x(), (0.3 + 3) / 5, 1e-9);
+}
+
 }  // namespace
 }  // namespace geoloc

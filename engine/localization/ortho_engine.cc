@@ -24,6 +24,7 @@ OrthoPrior ToOrthoPrior(const engine::KeyframeInput& input) {
   prior.position_in_enu = input.position->position_in_enu;
   prior.horizontal_sigma_m = input.position->horizontal_sigma_m;
   prior.height_known = input.position->height_known;
+  prior.vertical_sigma_m = input.position->vertical_sigma_m;
   prior.agl_m = input.agl_m;
   if (input.attitude) {
     prior.enu_from_cam = input.attitude->enu_from_cam.normalized();

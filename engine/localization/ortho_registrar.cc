@@ -605,6 +605,28 @@ absl::StatusOr<OrthoRegistration> OrthoRegistrar::Register(
         used_refined = true;
       }
     }
+    double surface_lift = 0;
+    if (pose.ok() && prior.height_known && options_.raised_surface_sigmas > 0) {
+      // Raised surface: inliers on roofs (a terrain-only DEM) put the camera too low by the
+      // roof's height; lifted by the difference, the same rays fit with the prior's height.
+      const double prior_sigma = prior.vertical_sigma_m > 0 ? prior.vertical_sigma_m
+                                                            : 2 * prior.horizontal_sigma_m;
+      const double combined = std::sqrt(prior_sigma * prior_sigma + pose->covariance(2, 2));
+      const double below = prior.position_in_enu.z() - pose->enu_from_cam.translation.z();
+      if (below > std::max(options_.raised_surface_min_m,
+                           options_.raised_surface_sigmas * combined)) {
+        std::vector<Eigen::Vector3d> lifted = points;
+        for (Eigen::Vector3d& p : lifted) p.z() += below;
+        absl::StatusOr<GroundPose> l_pose = EstimateGroundPose(pixels, lifted, camera, pose_options);
+        if (l_pose.ok() && l_pose->rms_px <= 1.5 * pose->rms_px + 0.5 &&
+            l_pose->inliers.size() + 2 >= pose->inliers.size()) {
+          l_pose->covariance(2, 2) += prior_sigma * prior_sigma;
+          pose = std::move(l_pose);
+          points = std::move(lifted);
+          surface_lift = below;
+        }
+      }
+    }
     times.pose_ms += MsSince(t);
     const cv::Vec3d centre =
         ground_from_image * cv::Vec3d(camera.width / 2.0, camera.height / 2.0, 1);
@@ -663,6 +685,7 @@ absl::StatusOr<OrthoRegistration> OrthoRegistrar::Register(
     out.edge_correlation = edge;
     out.reprojection_rms_px = pose->rms_px;
     out.refined_points = used_refined ? refined->refined_count : 0;
+    out.surface_lift_m = surface_lift;
     out.ground_from_image = ground_from_image;
     out.ground_up_m = centre_up;
     out.keyframe_gsd_m = check.gsd_m;
@@ -672,9 +695,14 @@ absl::StatusOr<OrthoRegistration> OrthoRegistrar::Register(
     }
     out.reason = absl::StrFormat(
         "registered: %d/%d inliers (log10 NFA %.0f), edge correlation %.2f, reprojection %.2f px, "
-        "%d tiles, %s view at %.3f m/px%s",
+        "%d tiles, %s view at %.3f m/px%s%s",
         inliers, n_matches, log_nfa, edge, pose->rms_px, out.tiles_used, kind, out.working_gsd_m,
-        hypothesis.upsampled ? " (ortho upsampled)" : "");
+        hypothesis.upsampled ? " (ortho upsampled)" : "",
+        surface_lift > 0
+            ? absl::StrFormat("; inliers %.1f m above the DEM (roofs, or another vertical "
+                              "datum): height from the prior",
+                              surface_lift)
+            : std::string());
     times.total_ms = MsSince(start);
     return out;
   }

@@ -99,6 +99,11 @@ absl::Status OrthoRegistrarOptions::Validate() const {
         "yet; leave filter_roads and filter_buildings off");
   }
   if (min_pose_points < 6) return absl::InvalidArgumentError("min_pose_points must be >= 6");
+  if (!(raised_surface_sigmas >= 0) || !std::isfinite(raised_surface_sigmas) ||
+      !(raised_surface_min_m >= 0) || !std::isfinite(raised_surface_min_m)) {
+    return absl::InvalidArgumentError(
+        "raised_surface_sigmas and raised_surface_min_m must be finite and >= 0");
+  }
   if (vehicle_margin_px < 0) return absl::InvalidArgumentError("vehicle_margin_px < 0");
   if (max_tiles < 1 || max_reference_features < 1 || cache_tiles < 0) {
     return absl::InvalidArgumentError("max_tiles / max_reference_features >= 1, cache >= 0");
@@ -111,6 +116,9 @@ absl::Status OrthoPrior::Validate() const {
   if (!position_in_enu.allFinite()) return absl::InvalidArgumentError("prior is not finite");
   if (!(horizontal_sigma_m > 0) || !std::isfinite(horizontal_sigma_m)) {
     return absl::InvalidArgumentError("prior horizontal_sigma_m must be positive");
+  }
+  if (!(vertical_sigma_m >= 0) || !std::isfinite(vertical_sigma_m)) {
+    return absl::InvalidArgumentError("prior vertical_sigma_m must be finite and >= 0");
   }
   if (agl_m && (!(*agl_m > 0) || !std::isfinite(*agl_m))) {
     return absl::InvalidArgumentError("prior agl_m must be positive");

@@ -107,6 +107,14 @@ struct OrthoRegistrarOptions {
   double vehicle_margin_px = 4;
   bool exclude_vehicles_from_pose = true;  // PnP skips inliers inside detection boxes
   int min_pose_points = 8;                 // ... unless fewer than this would remain
+  // Raised surface: a terrain-only DEM puts roof inliers on the ground, and a roof-dominated
+  // PnP then puts the camera about the roof's height too low while its horizontal position and
+  // rotation stay right (coplanar points). When the prior height is known and the PnP camera is
+  // more than max(raised_surface_min_m, raised_surface_sigmas x the combined vertical sigma)
+  // below it, the inlier points are lifted by the difference and the pose re-solved; its
+  // height then comes from the prior and so does its vertical variance. 0 sigmas: off.
+  double raised_surface_sigmas = 4;
+  double raised_surface_min_m = 3;
 
   int max_tiles = 64;  // nearest tiles kept per registration
   int max_reference_features = 60000;

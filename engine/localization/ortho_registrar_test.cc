@@ -179,6 +179,50 @@ TEST_F(OrthoRegistrarTest, UnknownAltitudeFallsBackToScaleSearch) {
   ExpectNear(*r, truth, 0.5);
 }
 
+
+// A roof filling the frame on a terrain-only map: a camera at 45 m over a flat roof 20 m up
+// sees what a camera 25 m over the ground sees (the scene has no DEM: ground at 0). PnP puts
+// the camera at 25 m; with the prior height known to 1.5 m the registrar lifts the inliers by
+// the 20 m difference, keeps the horizontal position and rotation, and carries the prior's
+// vertical sigma. Off (raised_surface_sigmas = 0) the camera stays 20 m low; a consistent
+// prior lifts nothing.
+TEST_F(OrthoRegistrarTest, RoofDominatedRegistrationTakesItsHeightFromThePrior) {
+  const Rigid3d seen = CameraPose(6.0, -4.0, 25.0, 60, 12);  // what the image shows
+  const Rigid3d truth = CameraPose(6.0, -4.0, 45.0, 60, 12);  // over a roof 20 m up
+  const cv::Mat frame = Render(seen, scene_->ortho(), 12);
+  OrthoPrior prior;
+  prior.position_in_enu = truth.translation + Eigen::Vector3d(1.5, -1.0, 0.8);
+  prior.horizontal_sigma_m = 3;
+  prior.vertical_sigma_m = 1.5;
+  prior.height_known = true;
+  prior.enu_from_cam = truth.rotation;
+  prior.attitude_sigma_deg = 0.5;
+
+  auto lifted = Registrar()->Register(frame, Camera(), prior, {});
+  ASSERT_TRUE(lifted.ok()) << lifted.status();
+  ASSERT_TRUE(lifted->success) << lifted->reason;
+  EXPECT_NEAR(lifted->surface_lift_m, 20.8, 0.5) << lifted->reason;
+  EXPECT_NE(lifted->reason.find("above the DEM"), std::string::npos) << lifted->reason;
+  EXPECT_LT((lifted->enu_from_cam.translation - truth.translation).head<2>().norm(), 0.3);
+  EXPECT_NEAR(lifted->enu_from_cam.translation.z(), truth.translation.z(), 1.5);
+  EXPECT_LT(lifted->enu_from_cam.rotation.angularDistance(truth.rotation) * 180 / M_PI, 0.5);
+  EXPECT_GE(lifted->covariance(2, 2), 1.5 * 1.5);  // the height is the prior's
+  for (const Eigen::Vector3d& p : lifted->inlier_points_enu) EXPECT_NEAR(p.z(), 20.8, 0.5);
+
+  OrthoRegistrarOptions off;
+  off.raised_surface_sigmas = 0;
+  auto low = Registrar(off)->Register(frame, Camera(), prior, {});
+  ASSERT_TRUE(low.ok() && low->success);
+  EXPECT_EQ(low->surface_lift_m, 0);
+  EXPECT_NEAR(low->enu_from_cam.translation.z(), seen.translation.z(), 0.5);
+
+  OrthoPrior consistent = prior;
+  consistent.position_in_enu.z() = seen.translation.z() + 0.8;
+  auto ground = Registrar()->Register(frame, Camera(), consistent, {});
+  ASSERT_TRUE(ground.ok() && ground->success);
+  EXPECT_EQ(ground->surface_lift_m, 0);
+  EXPECT_NEAR(ground->enu_from_cam.translation.z(), seen.translation.z(), 0.5);
+}
 TEST_F(OrthoRegistrarTest, OnTheFlyTileFeaturesForAnotherDetector) {
   const Rigid3d truth = CameraPose(0.0, 0.0, 40.0, 0, 0);
   OrthoRegistrarOptions options;
@@ -324,6 +368,14 @@ TEST_F(OrthoRegistrarTest, RejectsBadInputAndOptions) {
   bad = OrthoRegistrarOptions();
   bad.filter_roads = true;
   EXPECT_FALSE(bad.Validate().ok());
+  bad = OrthoRegistrarOptions();
+  bad.raised_surface_sigmas = -1;
+  EXPECT_FALSE(bad.Validate().ok());
+  OrthoPrior bad_vertical;
+  bad_vertical.vertical_sigma_m = NAN;
+  EXPECT_EQ(
+      registrar->Register(cv::Mat(720, 1280, CV_8UC1), Camera(), bad_vertical, {}).status().code(),
+      absl::StatusCode::kInvalidArgument);
   EXPECT_FALSE(OrthoRegistrar::Create(nullptr, LocalFrame(kOrigin), {}).ok());
 }
 

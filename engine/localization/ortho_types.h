@@ -23,6 +23,7 @@ struct OrthoPrior {
   Eigen::Vector3d position_in_enu = Eigen::Vector3d::Zero();  // camera; z used if height_known
   double horizontal_sigma_m = 30;  // 1-sigma; the search radius is a multiple of it
   bool height_known = false;       // position_in_enu.z() is the camera's ENU up
+  double vertical_sigma_m = 0;     // 1-sigma of that height; 0 = not given (2x horizontal)
   std::optional<double> agl_m;     // camera height above ground (rangefinder), preferred
   std::optional<Eigen::Quaterniond> enu_from_cam;  // attitude prior (camera axes in ENU)
   double attitude_sigma_deg = 5;   // 1-sigma of the tilt (roll / pitch of the optical axis)
@@ -83,6 +84,10 @@ struct OrthoRegistration {
   double edge_correlation = 0;     // normalized edge correlation, [-1, 1]
   double reprojection_rms_px = 0;  // of the PnP inliers
   int refined_points = 0;          // sub-pixel refined correspondences the pose used (0: none)
+  // Raised surface (options raised_surface_*): how far the inliers were lifted above the DEM
+  // because the PnP camera sat that far below the prior height (roofs on a terrain-only DEM,
+  // or a DEM on another vertical datum); 0 when not lifted. The height is then the prior's.
+  double surface_lift_m = 0;
   // Undistorted full-resolution pixel (u, v, 1) -> ground (east, north, 1), ENU metres.
   cv::Matx33d ground_from_image = cv::Matx33d::eye();
   double ground_up_m = 0;     // ENU up of the ground under the footprint centre

@@ -131,6 +131,8 @@ int Main(int argc, char** argv) {
   value("--min-edge", "OrthoRegistrarOptions.min_edge_correlation")->check(CLI::Number);
   value("--tilts", "OrthoRegistrarOptions.features.affine_tilts")->check(CLI::NonNegativeNumber);
   flag("--no-refine", "OrthoRegistrarOptions.refine_points = false (no sub-pixel refinement)");
+  value("--raised-surface-sigmas", "OrthoRegistrarOptions.raised_surface_sigmas (0 = off)")
+      ->check(CLI::NonNegativeNumber);
   value("--clahe", "OrthoRegistrarOptions.features.clahe_clip_limit (0 = off)")
       ->check(CLI::NonNegativeNumber);
   flag("--no-mutual", "No mutual nearest-neighbour check");
@@ -142,6 +144,8 @@ int Main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber);
   value("--yaw-sigma-deg", "Prior heading sigma (>= 180: unknown)")->check(CLI::NonNegativeNumber);
   value("--yaw-offset-deg", "Error added to the prior heading (e.g. 180)")->check(CLI::Number);
+  flag("--plain-object-mean",
+       "ObjectGeolocatorOptions.propagate_pose_covariance = false (plain mean, position sigma)");
   value("--contact", "Object ground contact")->check(CLI::IsMember({"centre", "bottom"}));
   value("--centre-height", "ObjectGeolocatorOptions.centre_height_m")->check(CLI::Number);
   flag("--verbose", "Print why each failed keyframe failed");
@@ -185,6 +189,9 @@ int Main(int argc, char** argv) {
   if (flags.count("--tilts")) options.features.affine_tilts = static_cast<int>(D(flags["--tilts"]));
   if (flags.count("--clahe")) options.features.clahe_clip_limit = D(flags["--clahe"]);
   if (flags.count("--no-refine")) options.refine_points = false;
+  if (flags.count("--raised-surface-sigmas")) {
+    options.raised_surface_sigmas = D(flags["--raised-surface-sigmas"]);
+  }
   if (flags.count("--no-mutual")) options.matching.mutual = false;
   if (flags.count("--max-upsample")) options.max_ortho_upsample = D(flags["--max-upsample"]);
   if (flags.count("--min-view-px")) options.min_view_px = D(flags["--min-view-px"]);
@@ -223,7 +230,7 @@ int Main(int argc, char** argv) {
   if (flags.count("--csv")) {
     csv.open(flags["--csv"]);
     csv << "seq,success,status,error_m,heading_error_deg,up_error_m,inliers,edge,sigma_e_m,total_"
-           "ms,rot_error_deg,pose_inliers,rms_px\n";
+           "ms,rot_error_deg,pose_inliers,rms_px,surface_lift_m\n";
   }
 
   // DEM for the ODL baseline (the same terrain the registrar uses).
@@ -236,6 +243,7 @@ int Main(int argc, char** argv) {
   }
   const DemTerrain terrain(dems, 0.0);
   ObjectGeolocatorOptions object_options;
+  if (flags.count("--plain-object-mean")) object_options.propagate_pose_covariance = false;
   if (flags["--contact"] == "centre") object_options.contact = GroundContact::kCentre;
   if (flags["--contact"] == "bottom") object_options.contact = GroundContact::kBottomCentre;
   if (flags.count("--centre-height")) object_options.centre_height_m = D(flags["--centre-height"]);
@@ -261,6 +269,7 @@ int Main(int argc, char** argv) {
       if (g == gnss.end()) continue;  // dropout: the session would predict instead
       prior_enu = frame.ToEnu({D(g->second[1]), D(g->second[2]), D(g->second[3])});
       sigma = std::max(sigma, D(g->second[4]));
+      if (g->second.size() > 5) prior.vertical_sigma_m = D(g->second[5]);
     }
     prior_enu += Eigen::Vector3d(uniform(rng), uniform(rng), 0);
     prior.position_in_enu = prior_enu;
@@ -327,12 +336,12 @@ int Main(int argc, char** argv) {
       }
     }
     if (csv.is_open()) {
-      csv << absl::StrFormat("%d,%d,%s,%.4f,%.3f,%.3f,%d,%.3f,%.4f,%.1f,%.3f,%d,%.2f\n", seq,
+      csv << absl::StrFormat("%d,%d,%s,%.4f,%.3f,%.3f,%d,%.3f,%.4f,%.1f,%.3f,%d,%.2f,%.2f\n", seq,
                              r->success ? 1 : 0, OrthoStatusName(r->status), error, heading, up,
                              r->inliers, r->edge_correlation, std::sqrt(r->covariance(0, 0)),
                              r->timings.total_ms,
                              r->enu_from_cam.rotation.angularDistance(truth_q) * 180 / M_PI,
-                             r->pose_inliers, r->reprojection_rms_px);
+                             r->pose_inliers, r->reprojection_rms_px, r->surface_lift_m);
     }
   }
   std::printf("frames %d, registered %d (%.1f%%), prior %s +- %.0f m\n", frames, registered,
