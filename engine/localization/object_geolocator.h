@@ -31,9 +31,10 @@ struct ObjectGeolocatorOptions {
   GroundContact contact = GroundContact::kAuto;
   double nadir_tilt_deg = 30;  // kAuto: optical axis within this of straight down
   // The box centre images the object's centre, which stands above its ground point; centre
-  // rays are cast onto the terrain raised by this much (0: onto the ground, which scored best
-  // on simulated survey flights with 20 degree oblique views).
-  double centre_height_m = 0;
+  // rays are cast onto the terrain raised by this much: half a car's 1.5 m. On the simulator's
+  // 20 degree oblique survey (700 m world, 170 static cars) the object mean error was 0.302 m
+  // at 0, 0.198 m at 0.4 and 0.165 m at 0.8 (an earlier engine's registrations scored best at 0).
+  double centre_height_m = 0.75;
   double dbscan_eps_m = 4.48;             // seed 001: average car length
   int dbscan_min_points = 3;              // fewer observations than this: all are kept
   double pixel_sigma_px = 3;              // uncertainty of the contact point in the image

@@ -109,13 +109,15 @@ TEST_F(OrthoRegistrarTest, NadirFrameLocalizesWithinHalfAMetre) {
   EXPECT_LT(std::hypot(g[0] / g[2] - ground.x(), g[1] / g[2] - ground.y()), 0.3);
   EXPECT_NEAR(r->keyframe_gsd_m, 0.04, 0.005);
   EXPECT_EQ(r->inlier_pixels.size(), r->inlier_points_enu.size());
-  // Object geolocation through the registration: a box around the image of ground point
-  // (20, 5, 0) lands within 0.3 m of it (the ODL baseline with a 15 m GNSS error would not).
+  // Object geolocation through the registration: a box around the image of a car's centre
+  // 0.75 m above ground point (20, 5, 0) lands within 0.3 m of that ground point (the ODL
+  // baseline with a 15 m GNSS error would not).
   auto terrain = registrar->TerrainAround({0, 0}, 100, r->ground_up_m);
   ASSERT_TRUE(terrain.ok());
   EXPECT_NEAR(*(*terrain)->UpAt(20, 5), r->ground_up_m, 1e-9);  // no DEM: flat fallback
   const Eigen::Vector3d object(20, 5, 0);
-  const Eigen::Vector3d in_cam = truth.Inverse() * object;
+  const Eigen::Vector3d in_cam =
+      truth.Inverse() * (object + Eigen::Vector3d(0, 0, ObjectGeolocatorOptions().centre_height_m));
   std::vector<cv::Point3d> object_cam = {{in_cam.x(), in_cam.y(), in_cam.z()}};
   std::vector<cv::Point2d> pixel;
   cv::projectPoints(object_cam, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0), cv::Mat(Camera().K),
