@@ -24,6 +24,9 @@ absl::Status AdmissionOptions::Validate() const {
     return bad("admission.resume_ttl_s must be > 0");
   }
   if (max_concurrent_streams < 1) return bad("admission.max_concurrent_streams must be >= 1");
+  if (!(malloc_trim_interval_s >= 0 && std::isfinite(malloc_trim_interval_s))) {
+    return bad("admission.malloc_trim_interval_s must be >= 0 (0: never)");
+  }
   if (!(keepalive_time_s >= 1 && keepalive_time_s <= 7200)) {
     return bad("admission.keepalive_time_s must be in [1, 7200]");
   }

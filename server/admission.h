@@ -32,6 +32,10 @@ struct AdmissionOptions {
   int max_concurrent_streams = 100;    // HTTP/2 SETTINGS_MAX_CONCURRENT_STREAMS per connection
   double keepalive_time_s = 30;        // server pings an idle connection this often
   double keepalive_timeout_s = 10;     // and drops it when the ping is not answered in this
+  // Free heap pages are handed back to the system this often (glibc malloc_trim): a burst of
+  // streams (an HTTP/2 rapid reset) otherwise leaves the process at the burst's peak RSS.
+  // 0 = never.
+  double malloc_trim_interval_s = 10;
 
   absl::Status Validate() const;
 };

@@ -4,6 +4,8 @@
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/health_check_service_interface.h>
 
+#include <malloc.h>
+
 #include <algorithm>
 #include <chrono>
 #include <iterator>
@@ -179,8 +181,18 @@ void GeolocServer::MonitorLoad() {
   uint64_t degraded_seen = serving_->metrics.keyframes_degraded.load();
   Clock::time_point last_degraded = Clock::now() - std::chrono::hours(1);
   bool serving = true;
+  int ticks = 0;
   std::unique_lock<std::mutex> lock(monitor_mutex_);
   while (!monitor_cv_.wait_for(lock, std::chrono::milliseconds(500), [this] { return monitor_stop_; })) {
+    // A burst of streams (an HTTP/2 rapid reset: tens of thousands of calls opened and
+    // cancelled at once) leaves its freed call memory in glibc's arenas, so the process keeps
+    // the burst's peak RSS (64 -> 595 MiB after 20,000 resets, tests/deploy/rapid_reset_test.py);
+    // handing free pages back every malloc_trim_interval_s returns it.
+    if (options_.admission.malloc_trim_interval_s > 0 &&
+        ++ticks * 0.5 >= options_.admission.malloc_trim_interval_s) {
+      ticks = 0;
+      malloc_trim(0);
+    }
     const uint64_t degraded = serving_->metrics.keyframes_degraded.load();
     if (degraded != degraded_seen) last_degraded = Clock::now();
     degraded_seen = degraded;

@@ -299,6 +299,9 @@ std::vector<ServerOption> BuildOptionList() {
                 "Server keepalive ping interval on idle connections, seconds");
   GEOLOC_OPTION(r, admission.keepalive_timeout_s,
                 "A connection whose keepalive ping is not answered in this is closed, seconds");
+  GEOLOC_OPTION(r, admission.malloc_trim_interval_s,
+                "Free heap pages handed back to the system this often (after stream bursts such "
+                "as an HTTP/2 rapid reset), seconds; 0 = never");
 
   r.Group("Input limits (server/validation.h)");
   GEOLOC_OPTION(r, limits.max_image_pixels, "Camera width * height, pixels");

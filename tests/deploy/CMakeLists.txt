@@ -27,3 +27,13 @@ add_test(NAME deploy/nginx_replicas
 set_tests_properties(deploy/nginx_replicas PROPERTIES LABELS "process;deploy" TIMEOUT 300
   ENVIRONMENT PYTHONDONTWRITEBYTECODE=1
   SKIP_RETURN_CODE 77)
+
+# HTTP/2 rapid reset (issue 15): 20,000 HEADERS + RST_STREAM pairs on one connection against the
+# real server, directly and through nginx with deploy/nginx-grpc.conf, an honest client beside.
+add_test(NAME deploy/rapid_reset
+  COMMAND ${GEOLOC_DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/rapid_reset_test.py
+    --bin ${PROJECT_BINARY_DIR}/bin --source ${PROJECT_SOURCE_DIR}
+    --work ${CMAKE_CURRENT_BINARY_DIR}/work --pairs 20000)
+set_tests_properties(deploy/rapid_reset PROPERTIES LABELS "process;deploy;reliability" TIMEOUT 180
+  ENVIRONMENT PYTHONDONTWRITEBYTECODE=1
+  SKIP_RETURN_CODE 77)
