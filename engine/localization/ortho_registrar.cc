@@ -605,8 +605,16 @@ absl::StatusOr<OrthoRegistration> OrthoRegistrar::Register(
         used_refined = true;
       }
     }
+    const cv::Vec3d centre =
+        ground_from_image * cv::Vec3d(camera.width / 2.0, camera.height / 2.0, 1);
+    const double centre_up =
+        terrain.UpAt(centre[0] / centre[2], centre[1] / centre[2]).value_or(ground_up_prior);
     double surface_lift = 0;
-    if (pose.ok() && prior.height_known && options_.raised_surface_sigmas > 0) {
+    // Only a pose that already stands above the ground is lifted: the lift must not turn a
+    // registration refused below (camera under the ground, typically a wrong place) into one
+    // that passes.
+    if (pose.ok() && prior.height_known && options_.raised_surface_sigmas > 0 &&
+        pose->enu_from_cam.translation.z() >= centre_up + 0.5) {
       // Raised surface: inliers on roofs (a terrain-only DEM) put the camera too low by the
       // roof's height; lifted by the difference, the same rays fit with the prior's height.
       const double prior_sigma = prior.vertical_sigma_m > 0 ? prior.vertical_sigma_m
@@ -628,10 +636,6 @@ absl::StatusOr<OrthoRegistration> OrthoRegistrar::Register(
       }
     }
     times.pose_ms += MsSince(t);
-    const cv::Vec3d centre =
-        ground_from_image * cv::Vec3d(camera.width / 2.0, camera.height / 2.0, 1);
-    const double centre_up =
-        terrain.UpAt(centre[0] / centre[2], centre[1] / centre[2]).value_or(ground_up_prior);
     if (!pose.ok() || pose->enu_from_cam.translation.z() < centre_up + 0.5) {
       fail(OrthoStatus::kPoseFailed, 3000 + inliers,
            pose.ok() ? std::string("PnP puts the camera below the ground")
