@@ -34,6 +34,25 @@ def run(argv, timeout=120):
     return p.stdout
 
 
+def stop_and_clean(procs, work):
+    """SIGTERM every process still running, wait (SIGKILL after 15 s), then remove `work`
+    unless a check failed (then it is kept and named)."""
+    import shutil
+    import signal
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(signal.SIGTERM)
+    for p in procs:
+        try:
+            p.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            p.kill()
+    if not failures:
+        shutil.rmtree(work, ignore_errors=True)
+    else:
+        print("kept for inspection: " + work)
+
+
 def free_port():
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

@@ -38,7 +38,7 @@ import time
 
 from nginx_harness import (acked_seqs, check, check_stream_limit, failures, fly, free_port,
                            healthcheck_argv, last_seqs, Replica, run, session_starts, skip,
-                           store_keyframes, wait_for, write_nginx_conf)
+                           stop_and_clean, store_keyframes, wait_for, write_nginx_conf)
 
 FRAMES = 20
 
@@ -68,18 +68,7 @@ def main():
     try:
         return scenario(args, nginx, yaml, work, procs)
     finally:
-        for p in procs:
-            if p.poll() is None:
-                p.send_signal(signal.SIGTERM)
-        for p in procs:
-            try:
-                p.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                p.kill()
-        if not failures:
-            shutil.rmtree(work, ignore_errors=True)
-        else:
-            print("kept for inspection: " + work)
+        stop_and_clean(procs, work)
 
 
 def scenario(args, nginx, yaml, work, procs):

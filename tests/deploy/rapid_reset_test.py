@@ -22,7 +22,6 @@ Exit 0 pass, 1 fail, 77 skipped (nginx or grpcio missing).
 import argparse
 import os
 import shutil
-import signal
 import socket
 import statistics
 import struct
@@ -33,7 +32,8 @@ import threading
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from nginx_harness import check, failures, free_port, run, skip, wait_for, write_nginx_conf  # noqa: E402
+from nginx_harness import (check, failures, free_port, run, skip, stop_and_clean, wait_for,  # noqa: E402
+                           write_nginx_conf)
 
 PREFACE = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n"
 FRAME_HEADERS, FRAME_RST_STREAM, FRAME_SETTINGS, FRAME_PING = 0x1, 0x3, 0x4, 0x6
@@ -276,18 +276,7 @@ def main():
             attack(grpc, server, "127.0.0.1", listen, args.pairs, "nginx", args.max_kept_mib,
                    args.max_growth_mib, True)
     finally:
-        for p in procs:
-            if p.poll() is None:
-                p.send_signal(signal.SIGTERM)
-        for p in procs:
-            try:
-                p.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                p.kill()
-        if not failures:
-            shutil.rmtree(work, ignore_errors=True)
-        else:
-            print("kept " + work)
+        stop_and_clean(procs, work)
     return 1 if failures else 0
 
 
