@@ -23,3 +23,17 @@ geoloc_add_test(NAME bench/realdata_eval SRCS realdata_eval_test.cc
   LINK_LIBS geoloc::tools geoloc::testing geoloc::importers geoloc::db nlohmann_json::nlohmann_json
     opencv_imgcodecs
   LABELS realdata)
+
+# Street-view retrieval latency and memory against maps of 1,000 to 100,000 street views loaded
+# by footprint (issue 11), and the no-prior curve.
+if(GEOLOC_BUILD_BENCHMARKS)
+  geoloc_add_executable(NAME geoloc-streetview-scale SRCS streetview_scale_benchmark.cc
+    LINK_LIBS geoloc::streetview geoloc::db geoloc::geo absl::strings absl::str_format)
+endif()
+
+# Map growth (issue 14 item 6): footprint query, cold tile loads and store opening on maps of
+# 1,000 / 10,000 / 100,000 ortho tiles (built once into GEOLOC_BENCH_DIR).
+if(GEOLOC_BUILD_BENCHMARKS)
+  geoloc_add_executable(NAME geoloc-map-scale-benchmark SRCS map_scale_benchmark.cc
+    LINK_LIBS geoloc::localization geoloc::db geoloc::geo benchmark::benchmark opencv_imgcodecs)
+endif()

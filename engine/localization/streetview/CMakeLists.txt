@@ -12,9 +12,12 @@ geoloc_add_test(NAME streetview/street_view_pnp SRCS street_view_pnp_test.cc
   LINK_LIBS geoloc::streetview)
 geoloc_add_test(NAME streetview/virtual_views SRCS virtual_views_test.cc
   LINK_LIBS geoloc::streetview opencv_imgproc opencv_calib3d)
-# ~15 s on a free core (10 facades with three views each, a dozen recognitions).
+# ~15-30 s on a free core (10 facades with three views each, a dozen recognitions).
 geoloc_add_test(NAME streetview/place_recognizer SRCS place_recognizer_test.cc
   LINK_LIBS geoloc::streetview opencv_imgproc opencv_calib3d LABELS slow)
+# Street views loaded by area from a source (the server path), cache cap, prefetch, early exit.
+geoloc_add_test(NAME streetview/place_recognizer_source SRCS place_recognizer_source_test.cc
+  LINK_LIBS geoloc::streetview opencv_imgproc opencv_calib3d)
 # Real data: leave-one-out retrieval over the 29 Lund street photos (OpenSfM sample), scored by
 # GPS, engine and plain baseline side by side. Skipped when ../shared/data is absent.
 geoloc_add_test(NAME streetview/streetview_realdata SRCS streetview_realdata_test.cc

@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
+#include <limits>
 #include <set>
 #include <unordered_map>
 #include <unordered_set>
@@ -81,6 +82,13 @@ absl::Status PlaceRecognizerOptions::Validate() const {
         "verification needs threshold > 0, confidence in (0, 1), max_iterations >= 1");
   }
   if (min_inliers < 8) return absl::InvalidArgumentError("min_inliers must be >= 8");
+  if (!(attitude_margin_deg >= 0 && attitude_margin_deg < 90)) {
+    return absl::InvalidArgumentError("attitude_margin_deg must be in [0, 90)");
+  }
+  if (max_cell_level < 0 || max_cell_level > 20) {
+    return absl::InvalidArgumentError("max_cell_level must be in [0, 20]");
+  }
+  if (max_global_views < 1) return absl::InvalidArgumentError("max_global_views must be >= 1");
   if (!(cell_size_m > 0) || !(cell_margin_m >= 0)) {
     return absl::InvalidArgumentError("cell_size_m must be > 0 and cell_margin_m >= 0");
   }
@@ -130,9 +138,73 @@ Verification VerifyCorrespondences(const std::vector<cv::Point2f>& a,
   return out;
 }
 
-PlaceRecognizer::PlaceRecognizer(std::vector<StreetViewEntry> entries,
-                                 const PlaceRecognizerOptions& options)
-    : entries_(std::move(entries)), options_(options) {}
+// The index of one area (or of everything): the RootSIFT rows of its street views back to
+// back, one KD-forest over them for the voting search, and per street view a KD-forest over its
+// own rows for the fine matching (built on first use).
+struct PlaceRecognizer::Cell {
+  struct View {
+    int64_t id = 0;
+    cv::Point2d position_enu;
+    std::vector<cv::KeyPoint> keypoints;
+    int row_begin = 0, rows = 0;
+  };
+  std::vector<View> views;
+  cv::Mat descriptors;     // CV_32F
+  std::vector<int> owner;  // view index per row
+  std::unique_ptr<cv::flann::Index> flann;
+  size_t bytes = 0;
+  mutable std::mutex mutex;
+  mutable std::vector<std::shared_ptr<cv::flann::Index>> view_index;
+};
+
+namespace {
+
+// Create()'s database as a source: a linear scan (fine for the sizes kept in memory).
+class VectorSource final : public StreetViewSource {
+ public:
+  explicit VectorSource(std::vector<StreetViewEntry> entries) : entries_(std::move(entries)) {
+    std::sort(entries_.begin(), entries_.end(),
+              [](const StreetViewEntry& a, const StreetViewEntry& b) { return a.id < b.id; });
+  }
+  absl::StatusOr<std::vector<int64_t>> IdsIn(const PlaceBox& b) override {
+    std::vector<int64_t> ids;
+    for (const StreetViewEntry& e : entries_) {
+      const cv::Point2d& p = e.position_enu;
+      if (p.x >= b.min_east_m && p.x <= b.max_east_m && p.y >= b.min_north_m &&
+          p.y <= b.max_north_m) {
+        ids.push_back(e.id);
+      }
+    }
+    return ids;
+  }
+  absl::StatusOr<StreetViewEntry> Load(int64_t id) override {
+    auto it = std::lower_bound(entries_.begin(), entries_.end(), id,
+                               [](const StreetViewEntry& e, int64_t v) { return e.id < v; });
+    if (it == entries_.end() || it->id != id) {
+      return absl::NotFoundError(absl::StrFormat("street view %d not in the database", id));
+    }
+    return *it;
+  }
+
+ private:
+  std::vector<StreetViewEntry> entries_;
+};
+
+absl::Status CheckEntry(const StreetViewEntry& e) {
+  const ViewFeatures& f = e.features;
+  if (!f.descriptors.empty() && (f.descriptors.cols != 128 || f.descriptors.type() != CV_8U)) {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("street view %d: descriptors are not SIFT's 128 bytes", e.id));
+  }
+  if (static_cast<size_t>(f.descriptors.rows) != f.keypoints.size()) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "street view %d: %d descriptors for %d keypoints", e.id, f.descriptors.rows,
+        f.keypoints.size()));
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace
 
 absl::StatusOr<std::unique_ptr<PlaceRecognizer>> PlaceRecognizer::Create(
     std::vector<StreetViewEntry> entries, const PlaceRecognizerOptions& options) {
@@ -142,77 +214,138 @@ absl::StatusOr<std::unique_ptr<PlaceRecognizer>> PlaceRecognizer::Create(
     if (!ids.insert(e.id).second) {
       return absl::InvalidArgumentError(absl::StrFormat("duplicate street view id %d", e.id));
     }
-    const ViewFeatures& f = e.features;
-    if (!f.descriptors.empty() && (f.descriptors.cols != 128 || f.descriptors.type() != CV_8U)) {
-      return absl::InvalidArgumentError(
-          absl::StrFormat("street view %d: descriptors are not SIFT's 128 bytes", e.id));
-    }
-    if (static_cast<size_t>(f.descriptors.rows) != f.keypoints.size()) {
-      return absl::InvalidArgumentError(
-          absl::StrFormat("street view %d: %d descriptors for %d keypoints", e.id,
-                          f.descriptors.rows, f.keypoints.size()));
-    }
+    if (absl::Status s = CheckEntry(e); !s.ok()) return s;
   }
-  std::unique_ptr<PlaceRecognizer> r(new PlaceRecognizer(std::move(entries), options));
-  r->matchable_.reserve(r->entries_.size());
-  for (const StreetViewEntry& e : r->entries_) {
-    r->matchable_.push_back(
-        MatchableDescriptors(e.features.descriptors, FeatureDetector::kSift, options.root_sift));
-  }
-  r->entry_index_.resize(r->entries_.size());
-  std::vector<int> all(r->entries_.size());
-  for (size_t i = 0; i < all.size(); ++i) all[i] = static_cast<int>(i);
-  r->global_ = r->BuildIndex(all);
+  auto source = std::make_unique<VectorSource>(std::move(entries));
+  std::unique_ptr<PlaceRecognizer> r(new PlaceRecognizer(source.get(), options));
+  r->owned_source_ = std::move(source);
+  auto global = r->BuildCell(std::nullopt);
+  if (!global.ok()) return global.status();
+  r->pinned_global_ = *global;
   return r;
 }
 
-std::shared_ptr<const PlaceRecognizer::Index> PlaceRecognizer::BuildIndex(
-    const std::vector<int>& images) const {
-  auto index = std::make_shared<Index>();
-  index->images = images;
-  std::vector<cv::Mat> blocks;
-  for (int i : images) {
-    if (matchable_[i].empty()) continue;
-    blocks.push_back(matchable_[i]);
-    index->owner.insert(index->owner.end(), matchable_[i].rows, i);
-  }
-  if (blocks.empty()) return index;
-  cv::vconcat(blocks, index->descriptors);
-  std::lock_guard<std::mutex> lock(FlannBuildMutex());
-  std::srand(options_.seed);
-  index->flann = std::make_unique<cv::flann::Index>(
-      index->descriptors, cv::flann::KDTreeIndexParams(options_.flann_trees),
-      cvflann::FLANN_DIST_L2);
-  return index;
+absl::StatusOr<std::unique_ptr<PlaceRecognizer>> PlaceRecognizer::CreateFromSource(
+    StreetViewSource* source, const PlaceRecognizerOptions& options) {
+  if (absl::Status s = options.Validate(); !s.ok()) return s;
+  if (source == nullptr) return absl::InvalidArgumentError("place recognizer needs a source");
+  return std::unique_ptr<PlaceRecognizer>(new PlaceRecognizer(source, options));
 }
 
-std::shared_ptr<cv::flann::Index> PlaceRecognizer::EntryIndex(int entry) const {
-  {
-    std::lock_guard<std::mutex> lock(entry_mutex_);
-    if (entry_index_[entry]) return entry_index_[entry];
+PlaceCacheStats PlaceRecognizer::cache_stats() const {
+  std::lock_guard<std::mutex> lock(cells_mutex_);
+  return {cells_.size(), cache_bytes_, builds_,   evictions_,
+          loaded_views_, load_ms_,    build_ms_, prefetched_};
+}
+
+absl::StatusOr<std::shared_ptr<const PlaceRecognizer::Cell>> PlaceRecognizer::BuildCell(
+    const std::optional<PlaceBox>& box) const {
+  const auto t_load = std::chrono::steady_clock::now();
+  double convert_ms = 0;
+  const PlaceBox everything{-1e300, -1e300, 1e300, 1e300};
+  absl::StatusOr<std::vector<int64_t>> ids = source_->IdsIn(box ? *box : everything);
+  if (!ids.ok()) return ids.status();
+  if (!box && owned_source_ == nullptr && ids->size() > options_.max_global_views) {
+    return absl::FailedPreconditionError(absl::StrFormat(
+        "%d street views: more than max_global_views (%d) for a search without a position "
+        "prior",
+        ids->size(), options_.max_global_views));
   }
-  std::shared_ptr<cv::flann::Index> index;
+  auto cell = std::make_shared<Cell>();
+  std::vector<cv::Mat> blocks;
+  int rows = 0;
+  for (int64_t id : *ids) {
+    absl::StatusOr<StreetViewEntry> e = source_->Load(id);
+    if (!e.ok()) return e.status();
+    if (absl::Status s = CheckEntry(*e); !s.ok()) return s;
+    const cv::Point2d& p = e->position_enu;
+    if (box && !(p.x >= box->min_east_m && p.x <= box->max_east_m && p.y >= box->min_north_m &&
+                 p.y <= box->max_north_m)) {
+      continue;
+    }
+    Cell::View v;
+    v.id = e->id;
+    v.position_enu = p;
+    v.keypoints = std::move(e->features.keypoints);
+    v.row_begin = rows;
+    v.rows = e->features.descriptors.rows;
+    if (v.rows > 0) {
+      const auto t_convert = std::chrono::steady_clock::now();
+      blocks.push_back(MatchableDescriptors(e->features.descriptors, FeatureDetector::kSift,
+                                            options_.root_sift));
+      convert_ms += MsSince(t_convert);
+      cell->owner.insert(cell->owner.end(), v.rows, static_cast<int>(cell->views.size()));
+    }
+    rows += v.rows;
+    cell->views.push_back(std::move(v));
+  }
+  const double load_ms = MsSince(t_load) - convert_ms;
+  const auto t_build = std::chrono::steady_clock::now();
+  auto account = [&] {
+    std::lock_guard<std::mutex> lock(cells_mutex_);
+    loaded_views_ += ids->size();
+    load_ms_ += load_ms;
+    build_ms_ += convert_ms + MsSince(t_build);
+  };
+  cell->view_index.resize(cell->views.size());
+  cell->bytes = sizeof(Cell);
+  for (const Cell::View& v : cell->views) {
+    cell->bytes += sizeof(v) + v.keypoints.size() * sizeof(cv::KeyPoint);
+  }
+  if (blocks.empty()) {
+    account();
+    return cell;
+  }
+  cv::vconcat(blocks, cell->descriptors);
+  blocks.clear();
+  // Descriptors, the owner column, and the KD-forests (the voting forest and, without
+  // fine_match_from_votes, the per-view ones built later)
+  // (cv::flann keeps its own copy of the rows; a KD-tree about 16 bytes per row).
+  cell->bytes += 2 * cell->descriptors.total() * cell->descriptors.elemSize() +
+                 cell->owner.size() * sizeof(int) +
+                 static_cast<size_t>(rows) * 16 *
+                     (options_.flann_trees + (options_.fine_match_from_votes
+                                                  ? 0
+                                                  : options_.fine_match.flann_trees));
   {
     std::lock_guard<std::mutex> lock(FlannBuildMutex());
-    std::srand(options_.fine_match.seed);
-    index = std::make_shared<cv::flann::Index>(
-        matchable_[entry], cv::flann::KDTreeIndexParams(options_.fine_match.flann_trees),
+    std::srand(options_.seed);
+    cell->flann = std::make_unique<cv::flann::Index>(
+        cell->descriptors, cv::flann::KDTreeIndexParams(options_.flann_trees),
         cvflann::FLANN_DIST_L2);
   }
-  std::lock_guard<std::mutex> lock(entry_mutex_);
-  if (!entry_index_[entry]) entry_index_[entry] = index;
-  return entry_index_[entry];
+  account();
+  return cell;
 }
 
 absl::StatusOr<std::vector<cv::DMatch>> PlaceRecognizer::FineMatch(const cv::Mat& query,
-                                                                   int entry) const {
-  const cv::Mat& train = matchable_[entry];
+                                                                   const Cell& cell,
+                                                                   int view) const {
+  const Cell::View& v = cell.views[view];
+  const cv::Mat train = cell.descriptors.rowRange(v.row_begin, v.row_begin + v.rows);
   if (train.rows < options_.fine_match.flann_min_train) {
     return MatchDescriptors(query, train, options_.fine_match);  // brute force, exact
   }
+  std::shared_ptr<cv::flann::Index> index;
+  {
+    std::lock_guard<std::mutex> lock(cell.mutex);
+    index = cell.view_index[view];
+  }
+  if (!index) {
+    {
+      std::lock_guard<std::mutex> lock(FlannBuildMutex());
+      std::srand(options_.fine_match.seed);
+      index = std::make_shared<cv::flann::Index>(
+          train, cv::flann::KDTreeIndexParams(options_.fine_match.flann_trees),
+          cvflann::FLANN_DIST_L2);
+    }
+    std::lock_guard<std::mutex> lock(cell.mutex);
+    if (!cell.view_index[view]) cell.view_index[view] = index;
+    index = cell.view_index[view];
+  }
   cv::Mat indices, dists;
-  EntryIndex(entry)->knnSearch(query, indices, dists, 2,
-                               cv::flann::SearchParams(options_.fine_match.flann_checks));
+  index->knnSearch(query, indices, dists, 2,
+                   cv::flann::SearchParams(options_.fine_match.flann_checks));
   const double r2 = options_.fine_match.ratio * options_.fine_match.ratio;
   std::vector<cv::DMatch> matches;
   std::unordered_map<int, size_t> by_train;
@@ -234,35 +367,208 @@ absl::StatusOr<std::vector<cv::DMatch>> PlaceRecognizer::FineMatch(const cv::Mat
   return matches;
 }
 
-std::shared_ptr<const PlaceRecognizer::Index> PlaceRecognizer::IndexFor(
-    const std::optional<PlacePrior>& prior) const {
-  if (!prior || prior->radius_m > options_.cell_margin_m) return global_;
-  const double s = options_.cell_size_m;
-  const int64_t cx = static_cast<int64_t>(std::floor(prior->centre_enu.x / s));
-  const int64_t cy = static_cast<int64_t>(std::floor(prior->centre_enu.y / s));
+std::vector<cv::DMatch> PlaceRecognizer::MatchesFromVotes(const cv::Mat& indices,
+                                                          const cv::Mat& dists, int k,
+                                                          const Cell& cell, int view) const {
+  const double r2 = options_.fine_match.ratio * options_.fine_match.ratio;
+  const int begin = cell.views[view].row_begin;
+  std::vector<cv::DMatch> matches;
+  std::unordered_map<int, size_t> by_train;
+  for (int r = 0; r < indices.rows; ++r) {
+    int row0 = -1;
+    float d0 = 0, d1 = std::numeric_limits<float>::infinity();
+    for (int j = 0; j < k; ++j) {
+      const int row = indices.at<int>(r, j);
+      if (row < 0 || cell.owner[row] != view) continue;
+      if (row0 < 0) {
+        row0 = row;
+        d0 = dists.at<float>(r, j);
+      } else {
+        d1 = dists.at<float>(r, j);
+        break;
+      }
+    }
+    if (row0 < 0) continue;
+    // Alone among the k: the candidate's second is at least the k-th neighbour's distance.
+    if (std::isinf(d1)) d1 = dists.at<float>(r, k - 1);
+    if (options_.fine_match.ratio < 1 && !(d0 < r2 * d1)) continue;
+    const cv::DMatch m(r, row0 - begin, std::sqrt(std::max(0.0f, d0)));
+    if (options_.fine_match.mutual) {
+      auto [it, inserted] = by_train.emplace(m.trainIdx, matches.size());
+      if (!inserted) {
+        if (m.distance < matches[it->second].distance) matches[it->second] = m;
+        continue;
+      }
+    }
+    matches.push_back(m);
+  }
+  return matches;
+}
+
+int PlaceRecognizer::LevelFor(const std::optional<PlacePrior>& prior) const {
+  if (!prior) return -1;
+  for (int l = 0; l <= options_.max_cell_level; ++l) {
+    if (prior->radius_m <= options_.cell_margin_m * std::ldexp(1.0, l)) return l;
+  }
+  return -1;
+}
+
+PlaceBox PlaceRecognizer::CellBox(const CellKey& key) const {
+  const auto [level, cx, cy] = key;
+  const double s = options_.cell_size_m * std::ldexp(1.0, level);
+  const double m = options_.cell_margin_m * std::ldexp(1.0, level);
+  return PlaceBox{cx * s - m, cy * s - m, (cx + 1) * s + m, (cy + 1) * s + m};
+}
+
+std::shared_ptr<const PlaceRecognizer::Cell> PlaceRecognizer::Insert(
+    const CellKey& key, std::shared_ptr<const Cell> cell) const {
+  std::lock_guard<std::mutex> lock(cells_mutex_);
+  auto [it, inserted] = cells_.emplace(key, std::make_pair(cell, ++tick_));
+  if (!inserted) return it->second.first;  // another thread built it meanwhile
+  ++builds_;
+  cache_bytes_ += cell->bytes;
+  while (cache_bytes_ > options_.max_cache_bytes && cells_.size() > 1) {
+    auto oldest = cells_.end();
+    for (auto c = cells_.begin(); c != cells_.end(); ++c) {
+      if (c->first != key && (oldest == cells_.end() || c->second.second < oldest->second.second)) {
+        oldest = c;
+      }
+    }
+    if (oldest == cells_.end()) break;
+    cache_bytes_ -= oldest->second.first->bytes;
+    cells_.erase(oldest);  // queries still holding it keep it alive
+    ++evictions_;
+  }
+  return cell;
+}
+
+absl::StatusOr<std::shared_ptr<const PlaceRecognizer::Cell>> PlaceRecognizer::CellFor(
+    const std::optional<PlacePrior>& prior, bool* built) const {
+  *built = false;
+  const int level = LevelFor(prior);
+  if (level < 0 && pinned_global_) return pinned_global_;
+  CellKey key{-1, 0, 0};
+  std::optional<PlaceBox> box;
+  if (level >= 0) {
+    const double s = options_.cell_size_m * std::ldexp(1.0, level);
+    key = CellKey{level, static_cast<int64_t>(std::floor(prior->centre_enu.x / s)),
+                  static_cast<int64_t>(std::floor(prior->centre_enu.y / s))};
+    box = CellBox(key);
+  }
+  std::shared_ptr<const Cell> found;
   {
     std::lock_guard<std::mutex> lock(cells_mutex_);
-    auto it = cells_.find({cx, cy});
-    if (it != cells_.end()) return it->second;
+    auto it = cells_.find(key);
+    if (it != cells_.end()) {
+      it->second.second = ++tick_;
+      found = it->second.first;
+    }
   }
-  const double m = options_.cell_margin_m;
-  const double x0 = cx * s - m, x1 = (cx + 1) * s + m, y0 = cy * s - m, y1 = (cy + 1) * s + m;
-  std::vector<int> images;
-  for (size_t i = 0; i < entries_.size(); ++i) {
-    const cv::Point2d& p = entries_[i].position_enu;
-    if (p.x >= x0 && p.x <= x1 && p.y >= y0 && p.y <= y1) images.push_back(static_cast<int>(i));
+  if (!found) {
+    // A prefetch of this very cell may be running: wait for it rather than build it twice.
+    std::unique_lock<std::mutex> lock(prefetch_mutex_);
+    prefetch_done_.wait(lock, [&] { return prefetch_running_ != key; });
+    lock.unlock();
+    std::lock_guard<std::mutex> cells_lock(cells_mutex_);
+    auto it = cells_.find(key);
+    if (it != cells_.end()) {
+      it->second.second = ++tick_;
+      found = it->second.first;
+    }
   }
-  auto index = BuildIndex(images);
-  std::lock_guard<std::mutex> lock(cells_mutex_);
-  auto [it, inserted] = cells_.emplace(std::make_pair(cx, cy), index);
-  return it->second;
+  if (!found) {
+    absl::StatusOr<std::shared_ptr<const Cell>> cell = BuildCell(box);
+    if (!cell.ok()) return cell.status();
+    *built = true;
+    found = Insert(key, *cell);
+  }
+  if (level >= 0 && options_.prefetch_m > 0) SchedulePrefetch(key, prior->centre_enu);
+  return found;
+}
+
+void PlaceRecognizer::SchedulePrefetch(const CellKey& key, const cv::Point2d& centre) const {
+  const auto [level, cx, cy] = key;
+  const double s = options_.cell_size_m * std::ldexp(1.0, level);
+  const double p = options_.prefetch_m * std::ldexp(1.0, level);
+  const double fx = centre.x - cx * s, fy = centre.y - cy * s;  // in [0, s)
+  const int dx0 = fx < p ? -1 : 0, dx1 = fx > s - p ? 1 : 0;
+  const int dy0 = fy < p ? -1 : 0, dy1 = fy > s - p ? 1 : 0;
+  std::vector<CellKey> wanted;
+  for (int dx = dx0; dx <= dx1; ++dx) {
+    for (int dy = dy0; dy <= dy1; ++dy) {
+      if (dx != 0 || dy != 0) wanted.emplace_back(level, cx + dx, cy + dy);
+    }
+  }
+  if (wanted.empty()) return;
+  {
+    std::lock_guard<std::mutex> lock(cells_mutex_);
+    wanted.erase(std::remove_if(wanted.begin(), wanted.end(),
+                                [&](const CellKey& k) { return cells_.count(k) > 0; }),
+                 wanted.end());
+  }
+  if (wanted.empty()) return;
+  std::lock_guard<std::mutex> lock(prefetch_mutex_);
+  for (const CellKey& k : wanted) {
+    if (k != prefetch_running_ &&
+        std::find(prefetch_queue_.begin(), prefetch_queue_.end(), k) == prefetch_queue_.end()) {
+      prefetch_queue_.push_back(k);
+    }
+  }
+  if (!prefetch_thread_.joinable()) {
+    prefetch_thread_ = std::thread([this] { PrefetchLoop(); });
+  }
+  prefetch_wake_.notify_one();
+}
+
+void PlaceRecognizer::PrefetchLoop() const {
+  std::unique_lock<std::mutex> lock(prefetch_mutex_);
+  while (true) {
+    prefetch_wake_.wait(lock, [&] { return stop_ || !prefetch_queue_.empty(); });
+    if (stop_) return;
+    const CellKey key = prefetch_queue_.front();
+    prefetch_queue_.pop_front();
+    prefetch_running_ = key;
+    lock.unlock();
+    bool cached;
+    {
+      std::lock_guard<std::mutex> cells_lock(cells_mutex_);
+      cached = cells_.count(key) > 0;
+    }
+    if (!cached) {
+      // Errors are dropped: the query that needs the cell builds it and reports them.
+      absl::StatusOr<std::shared_ptr<const Cell>> cell = BuildCell(CellBox(key));
+      if (cell.ok()) {
+        Insert(key, *cell);
+        std::lock_guard<std::mutex> cells_lock(cells_mutex_);
+        ++prefetched_;
+      }
+    }
+    lock.lock();
+    prefetch_running_ = CellKey{-2, 0, 0};
+    prefetch_done_.notify_all();
+  }
+}
+
+PlaceRecognizer::~PlaceRecognizer() {
+  {
+    std::lock_guard<std::mutex> lock(prefetch_mutex_);
+    stop_ = true;
+  }
+  prefetch_wake_.notify_all();
+  if (prefetch_thread_.joinable()) prefetch_thread_.join();
 }
 
 absl::StatusOr<PlaceRecognition> PlaceRecognizer::Recognize(
     const cv::Mat& grey, const cv::Matx33d& K, const std::optional<PlacePrior>& prior,
-    int64_t exclude_id) const {
+    int64_t exclude_id, const std::optional<cv::Matx33d>& enu_from_cam,
+    const Features* zero_view) const {
   const auto t0 = std::chrono::steady_clock::now();
-  auto features = ExtractViewFeatures(grey, K, options_.query_views);
+  std::vector<VirtualView> views = options_.query_views.Views();
+  if (enu_from_cam && options_.views_from_attitude) {
+    views = ViewsForAttitude(views, *enu_from_cam, options_.query_views.projection,
+                             options_.attitude_margin_deg);
+  }
+  auto features = ExtractViewFeatures(grey, K, options_.query_views, views, zero_view);
   if (!features.ok()) return features.status();
   const double extract_ms = MsSince(t0);
   auto result = RecognizeFeatures(*features, prior, exclude_id);
@@ -282,11 +588,17 @@ absl::StatusOr<PlaceRecognition> PlaceRecognizer::RecognizeFeatures(
   }
   PlaceRecognition out;
   out.query_features = query.descriptors.rows;
-  std::vector<char> eligible(entries_.size(), 0);
-  for (size_t i = 0; i < entries_.size(); ++i) {
-    if (entries_[i].id == exclude_id && exclude_id != 0) continue;
+  out.query_views = static_cast<int>(query.views.size());
+  auto t0 = std::chrono::steady_clock::now();
+  absl::StatusOr<std::shared_ptr<const Cell>> cell_or = CellFor(prior, &out.index_built);
+  if (!cell_or.ok()) return cell_or.status();
+  const Cell& cell = **cell_or;
+  out.index_ms = MsSince(t0);
+  std::vector<char> eligible(cell.views.size(), 0);
+  for (size_t i = 0; i < cell.views.size(); ++i) {
+    if (cell.views[i].id == exclude_id && exclude_id != 0) continue;
     if (prior) {
-      const cv::Point2d d = entries_[i].position_enu - prior->centre_enu;
+      const cv::Point2d d = cell.views[i].position_enu - prior->centre_enu;
       if (std::hypot(d.x, d.y) > prior->radius_m) continue;
     }
     eligible[i] = 1;
@@ -295,16 +607,17 @@ absl::StatusOr<PlaceRecognition> PlaceRecognizer::RecognizeFeatures(
   if (out.searched_images == 0 || query.descriptors.empty()) return out;
 
   // Steps 3-4: ANN over the database and the (image, query view) histogram.
-  auto t0 = std::chrono::steady_clock::now();
+  t0 = std::chrono::steady_clock::now();
   const cv::Mat q = MatchableDescriptors(query.descriptors, FeatureDetector::kSift,
                                          options_.root_sift);
-  std::shared_ptr<const Index> index = IndexFor(prior);
   const int views = std::max<int>(1, static_cast<int>(query.views.size()));
-  std::unordered_map<int, std::vector<int>> histogram;  // entry -> votes per query view
-  if (index->flann) {
-    const int k = std::min<int>(options_.knn, index->descriptors.rows);
-    cv::Mat indices, dists;
-    index->flann->knnSearch(q, indices, dists, k, cv::flann::SearchParams(options_.flann_checks));
+  std::unordered_map<int, std::vector<int>> histogram;  // view -> votes per query view
+  cv::Mat indices, dists;
+  int knn = 0;
+  if (cell.flann) {
+    knn = std::min<int>(options_.knn, cell.descriptors.rows);
+    const int k = knn;
+    cell.flann->knnSearch(q, indices, dists, k, cv::flann::SearchParams(options_.flann_checks));
     std::vector<int> seen;
     for (int r = 0; r < q.rows; ++r) {
       const float dk = dists.at<float>(r, k - 1);
@@ -314,7 +627,7 @@ absl::StatusOr<PlaceRecognition> PlaceRecognizer::RecognizeFeatures(
         const int row = indices.at<int>(r, j);
         if (row < 0) continue;
         if (k > 1 && dists.at<float>(r, j) > limit) break;
-        const int image = index->owner[row];
+        const int image = cell.owner[row];
         if (!eligible[image] || std::find(seen.begin(), seen.end(), image) != seen.end()) continue;
         seen.push_back(image);
         auto& bins = histogram[image];
@@ -324,58 +637,82 @@ absl::StatusOr<PlaceRecognition> PlaceRecognizer::RecognizeFeatures(
       }
     }
   }
-  std::vector<PlaceCandidate> ranked;
+  std::vector<std::pair<PlaceCandidate, int>> ranked;  // + the cell's view index
   for (const auto& [image, bins] : histogram) {
     PlaceCandidate c;
-    c.id = entries_[image].id;
+    c.id = cell.views[image].id;
+    c.position_enu = cell.views[image].position_enu;
     const auto peak = std::max_element(bins.begin(), bins.end());
     c.votes = *peak;
     c.peak_view = static_cast<int>(peak - bins.begin());
-    c.matches = image;  // temporarily the entry index
-    ranked.push_back(c);
+    ranked.emplace_back(std::move(c), image);
   }
-  std::sort(ranked.begin(), ranked.end(), [](const PlaceCandidate& a, const PlaceCandidate& b) {
-    return a.votes != b.votes ? a.votes > b.votes : a.id < b.id;
+  std::sort(ranked.begin(), ranked.end(), [](const auto& a, const auto& b) {
+    return a.first.votes != b.first.votes ? a.first.votes > b.first.votes : a.first.id < b.first.id;
   });
   if (ranked.size() > static_cast<size_t>(options_.candidates)) {
     ranked.resize(options_.candidates);
   }
   out.search_ms = MsSince(t0);
 
-  // Steps 5-6: fine matching + verification per candidate, best by inliers.
+  // Step 5a: fine matching per candidate.
   t0 = std::chrono::steady_clock::now();
-  for (PlaceCandidate& c : ranked) {
-    const int image = c.matches;
-    c.matches = 0;
-    auto matches = FineMatch(q, image);
+  std::vector<std::vector<cv::Point2f>> pts_q(ranked.size()), pts_r(ranked.size());
+  for (size_t k = 0; k < ranked.size(); ++k) {
+    PlaceCandidate& c = ranked[k].first;
+    const int image = ranked[k].second;
+    absl::StatusOr<std::vector<cv::DMatch>> matches =
+        options_.fine_match_from_votes ? MatchesFromVotes(indices, dists, knn, cell, image)
+                                       : FineMatch(q, cell, image);
     if (!matches.ok()) return matches.status();
-    std::vector<cv::Point2f> a, b;
     std::unordered_set<int64_t> used;  // a point found in several views matches once
-    const auto& ref = entries_[image].features.keypoints;
+    const auto& ref = cell.views[image].keypoints;
     for (const cv::DMatch& m : *matches) {
       const cv::Point2f pa = query.keypoints[m.queryIdx].pt, pb = ref[m.trainIdx].pt;
       const int64_t key = (static_cast<int64_t>(std::lround(pa.x)) * 8192 +
                            std::lround(pa.y)) * 67108864LL +
                           static_cast<int64_t>(std::lround(pb.x)) * 8192 + std::lround(pb.y);
       if (!used.insert(key).second) continue;
-      a.push_back(pa);
-      b.push_back(pb);
+      pts_q[k].push_back(pa);
+      pts_r[k].push_back(pb);
     }
-    c.matches = static_cast<int>(a.size());
-    Verification v = VerifyCorrespondences(a, b, options_);
+    c.matches = static_cast<int>(pts_q[k].size());
+  }
+  out.match_ms = MsSince(t0);
+
+  // Steps 5b-6: verification, most fine matches first, best by inliers.
+  t0 = std::chrono::steady_clock::now();
+  std::vector<size_t> order(ranked.size());
+  for (size_t k = 0; k < order.size(); ++k) order[k] = k;
+  if (options_.early_exit) {
+    std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+      return ranked[a].first.matches > ranked[b].first.matches;
+    });
+  }
+  int best_inliers = 0;
+  for (size_t k : order) {
+    PlaceCandidate& c = ranked[k].first;
+    if (options_.early_exit &&
+        (c.matches < options_.min_inliers || c.matches < best_inliers)) {
+      continue;  // cannot be a match, or cannot beat (nor tie) the best verified so far
+    }
+    Verification v = VerifyCorrespondences(pts_q[k], pts_r[k], options_);
+    ++out.verified;
     c.model = v.model;
     c.inliers = static_cast<int>(v.inliers.size());
+    best_inliers = std::max(best_inliers, c.inliers);
     for (int i : v.inliers) {
-      c.query_px.push_back(a[i]);
-      c.reference_px.push_back(b[i]);
+      c.query_px.push_back(pts_q[k][i]);
+      c.reference_px.push_back(pts_r[k][i]);
     }
   }
-  std::stable_sort(ranked.begin(), ranked.end(),
+  out.candidates.reserve(ranked.size());
+  for (auto& [c, image] : ranked) out.candidates.push_back(std::move(c));
+  std::stable_sort(out.candidates.begin(), out.candidates.end(),
                    [](const PlaceCandidate& a, const PlaceCandidate& b) {
                      return a.inliers != b.inliers ? a.inliers > b.inliers : a.votes > b.votes;
                    });
   out.verify_ms = MsSince(t0);
-  out.candidates = std::move(ranked);
   out.found = !out.candidates.empty() && out.candidates.front().inliers >= options_.min_inliers;
   return out;
 }

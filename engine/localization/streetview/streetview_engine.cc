@@ -30,6 +30,46 @@ absl::Status StreetViewEngineOptions::Validate() const {
   return absl::OkStatus();
 }
 
+absl::StatusOr<std::vector<int64_t>> StoreStreetViewSource::IdsIn(
+    const streetview::PlaceBox& box) {
+  // A footprint holds its camera centre: every view inside the box is among these.
+  const EnuBox b{box.min_east_m, box.min_north_m, box.max_east_m, box.max_north_m};
+  absl::StatusOr<std::vector<ReferenceFootprint>> rows =
+      store_->QueryFootprints(b, ReferenceKind::kStreetView, limit_);
+  if (!rows.ok()) return rows.status();
+  std::vector<int64_t> ids;
+  ids.reserve(rows->size());
+  for (const ReferenceFootprint& row : *rows) ids.push_back(row.id);
+  return ids;
+}
+
+absl::StatusOr<streetview::StreetViewEntry> StoreStreetViewSource::Load(int64_t id) {
+  absl::StatusOr<StreetViewRecord> sv = store_->GetStreetView(id);
+  if (!sv.ok()) return sv.status();
+  absl::StatusOr<FeatureRecord> fr = store_->GetFeatures(
+      ReferenceKind::kStreetView, id, FeatureDetectorName(FeatureDetector::kSift));
+  if (absl::IsNotFound(fr.status())) {
+    return absl::FailedPreconditionError(absl::StrFormat(
+        "street view %d (%s) has no SIFT features: re-import it with geoloc-map "
+        "import-streetview",
+        id, sv->name));
+  }
+  if (!fr.ok()) return fr.status();
+  absl::StatusOr<std::vector<cv::KeyPoint>> kps = DecodeKeypoints(fr->keypoints, fr->count);
+  if (!kps.ok()) return kps.status();
+  absl::StatusOr<cv::Mat> desc = DecodeDescriptors(fr->descriptors, fr->count, fr->descriptor_bytes);
+  if (!desc.ok()) return desc.status();
+  const Eigen::Vector3d p = frame_.ToEnu({sv->latitude_deg, sv->longitude_deg, sv->height_m});
+  streetview::StreetViewEntry e;
+  e.id = id;
+  e.position_enu = cv::Point2d(p.x(), p.y());
+  e.features.keypoints = std::move(*kps);
+  e.features.descriptors = *desc;
+  e.features.view.assign(e.features.keypoints.size(), 0);
+  e.features.views = {streetview::VirtualView{}};
+  return e;
+}
+
 absl::StatusOr<std::unique_ptr<StreetViewEngine>> StreetViewEngine::Create(
     ReferenceStore* store, const StreetViewEngineOptions& options) {
   if (absl::Status s = options.Validate(); !s.ok()) return s;
@@ -38,61 +78,20 @@ absl::StatusOr<std::unique_ptr<StreetViewEngine>> StreetViewEngine::Create(
   if (!meta.ok()) return meta.status();
   const LocalFrame frame(
       GeodeticPoint{meta->origin_latitude_deg, meta->origin_longitude_deg, meta->origin_height_m});
-  const EnuBox everything{-4e7, -4e7, 4e7, 4e7};
-  absl::StatusOr<std::vector<ReferenceFootprint>> rows =
-      store->QueryFootprints(everything, ReferenceKind::kStreetView, options.max_street_views);
-  if (!rows.ok()) return rows.status();
-  std::unique_ptr<StreetViewEngine> engine(new StreetViewEngine(store, options));
-  std::vector<streetview::StreetViewEntry> entries;
-  for (const ReferenceFootprint& row : *rows) {
-    absl::StatusOr<StreetViewRecord> sv = store->GetStreetView(row.id);
-    if (!sv.ok()) return sv.status();
-    absl::StatusOr<FeatureRecord> fr =
-        store->GetFeatures(ReferenceKind::kStreetView, row.id, FeatureDetectorName(FeatureDetector::kSift));
-    if (absl::IsNotFound(fr.status())) {
-      return absl::FailedPreconditionError(absl::StrFormat(
-          "street view %d (%s) has no SIFT features: re-import it with geoloc-map "
-          "import-streetview",
-          row.id, sv->name));
-    }
-    if (!fr.ok()) return fr.status();
-    absl::StatusOr<std::vector<cv::KeyPoint>> kps = DecodeKeypoints(fr->keypoints, fr->count);
-    if (!kps.ok()) return kps.status();
-    absl::StatusOr<cv::Mat> desc =
-        DecodeDescriptors(fr->descriptors, fr->count, fr->descriptor_bytes);
-    if (!desc.ok()) return desc.status();
-    View v;
-    v.id = row.id;
-    v.position_in_enu = frame.ToEnu({sv->latitude_deg, sv->longitude_deg, sv->height_m});
-    // The stored rotation is in the ENU frame at the view; bring it into the map's ENU axes.
-    const Eigen::Matrix3d map_from_local =
-        frame.ThisEnuFromEnuAt({sv->latitude_deg, sv->longitude_deg, sv->height_m});
-    v.enu_from_cam = Eigen::Quaterniond(
-        map_from_local * Eigen::Quaterniond(sv->enu_from_cam_q[0], sv->enu_from_cam_q[1],
-                                            sv->enu_from_cam_q[2], sv->enu_from_cam_q[3])
-                             .normalized()
-                             .toRotationMatrix());
-    v.K = cv::Matx33d(sv->fx_px, 0, sv->cx_px, 0, sv->fy_px, sv->cy_px, 0, 0, 1);
-    streetview::StreetViewEntry e;
-    e.id = row.id;
-    e.position_enu = cv::Point2d(v.position_in_enu.x(), v.position_in_enu.y());
-    e.features.keypoints = std::move(*kps);
-    e.features.descriptors = *desc;
-    e.features.view.assign(e.features.keypoints.size(), 0);
-    e.features.views = {streetview::VirtualView{}};
-    entries.push_back(std::move(e));
-    engine->views_.push_back(v);
-  }
+  std::unique_ptr<StreetViewEngine> engine(new StreetViewEngine(store, options, frame));
   absl::StatusOr<std::unique_ptr<streetview::PlaceRecognizer>> recognizer =
-      streetview::PlaceRecognizer::Create(std::move(entries), options.recognizer);
+      streetview::PlaceRecognizer::CreateFromSource(&engine->source_, options.recognizer);
   if (!recognizer.ok()) return recognizer.status();
   engine->recognizer_ = std::move(*recognizer);
   return engine;
 }
 
 absl::StatusOr<bool> StreetViewEngine::HasDataNear(const engine::KeyframeInput& input) const {
-  if (views_.empty()) return false;
-  if (!input.position) return options_.global_search;
+  if (!input.position) {
+    if (!options_.global_search) return false;
+    return engine::HasReferencesIn(store_, EnuBox{-4e7, -4e7, 4e7, 4e7},
+                                   ReferenceKind::kStreetView);
+  }
   return engine::HasReferencesIn(
       store_, engine::PriorSearchBox(input, options_.search_sigma_factor, options_.reach_m),
       ReferenceKind::kStreetView);
@@ -112,7 +111,6 @@ absl::StatusOr<engine::EngineResult> StreetViewEngine::Localize(
     return absl::InvalidArgumentError("street-view engine: keyframe without an image");
   }
   if (absl::Status s = input.camera.Validate(); !s.ok()) return s;
-  if (views_.empty()) return done("the map holds no street views");
   std::optional<streetview::PlacePrior> prior;
   if (input.position) {
     prior = streetview::PlacePrior{
@@ -121,9 +119,30 @@ absl::StatusOr<engine::EngineResult> StreetViewEngine::Localize(
   } else if (!options_.global_search) {
     return done("needs a position prior (global search off)");
   }
-  absl::StatusOr<streetview::PlaceRecognition> rec =
-      recognizer_->Recognize(input.image->grey(), input.camera.K, prior);
-  if (!rec.ok()) return rec.status();
+  std::optional<cv::Matx33d> enu_from_cam;
+  if (input.attitude) {
+    const Eigen::Matrix3d R = input.attitude->enu_from_cam.normalized().toRotationMatrix();
+    cv::Matx33d m;
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 3; ++c) m(r, c) = R(r, c);
+    }
+    enu_from_cam = m;
+  }
+  // The tilt-0 view's SIFT through the keyframe's shared cache (computed once per keyframe
+  // for every engine asking with the same options).
+  FeatureOptions zero_options = options_.recognizer.query_views.features;
+  zero_options.max_features = options_.recognizer.query_views.max_features_per_view;
+  absl::StatusOr<std::shared_ptr<const Features>> zero = input.image->GetFeatures(zero_options);
+  if (!zero.ok()) return zero.status();
+  absl::StatusOr<streetview::PlaceRecognition> rec = recognizer_->Recognize(
+      input.image->grey(), input.camera.K, prior, 0, enu_from_cam, zero->get());
+  if (!rec.ok()) {
+    // Too many street views for a search without a prior: no fix, not an error.
+    if (!prior && absl::IsFailedPrecondition(rec.status())) {
+      return done(std::string(rec.status().message()));
+    }
+    return rec.status();
+  }
   if (rec->searched_images == 0) return done("no street view near the prior");
   if (!rec->found) {
     return done(absl::StrFormat(
@@ -132,12 +151,25 @@ absl::StatusOr<engine::EngineResult> StreetViewEngine::Localize(
         options_.recognizer.min_inliers));
   }
   const streetview::PlaceCandidate& best = *rec->best();
-  const auto it = std::lower_bound(views_.begin(), views_.end(), best.id,
-                                   [](const View& v, int64_t id) { return v.id < id; });
-  if (it == views_.end() || it->id != best.id) {
-    return absl::InternalError("street-view engine: recognized id not loaded");
-  }
-  const View& view = *it;
+  absl::StatusOr<StreetViewRecord> sv = store_->GetStreetView(best.id);
+  if (!sv.ok()) return sv.status();
+  struct {
+    int64_t id;
+    Eigen::Vector3d position_in_enu;
+    Eigen::Quaterniond enu_from_cam;
+    cv::Matx33d K;
+  } view;
+  view.id = best.id;
+  view.position_in_enu = frame_.ToEnu({sv->latitude_deg, sv->longitude_deg, sv->height_m});
+  // The stored rotation is in the ENU frame at the view; bring it into the map's ENU axes.
+  const Eigen::Matrix3d map_from_local =
+      frame_.ThisEnuFromEnuAt({sv->latitude_deg, sv->longitude_deg, sv->height_m});
+  view.enu_from_cam = Eigen::Quaterniond(
+      map_from_local * Eigen::Quaterniond(sv->enu_from_cam_q[0], sv->enu_from_cam_q[1],
+                                          sv->enu_from_cam_q[2], sv->enu_from_cam_q[3])
+                           .normalized()
+                           .toRotationMatrix());
+  view.K = cv::Matx33d(sv->fx_px, 0, sv->cx_px, 0, sv->fy_px, sv->cy_px, 0, 0, 1);
   // Relative pose from the essential matrix, in normalised coordinates of both cameras.
   std::vector<cv::Point2d> ref_n, query_n;
   const cv::Matx33d Kq = input.camera.K;
@@ -197,9 +229,10 @@ absl::StatusOr<engine::EngineResult> StreetViewEngine::Localize(
   fix.score = std::min(1.0, pose_inliers / 100.0);
   fix.summary = absl::StrFormat(
       "street view %d: %d verified (%s), %d pose inliers, %.1f m along the ray; %d searched, "
-      "%.0f + %.0f + %.0f ms",
+      "%d views; %.0f extract + %.0f index%s + %.0f search + %.0f verify ms",
       view.id, best.inliers, best.model, pose_inliers, distance, rec->searched_images,
-      rec->extract_ms, rec->search_ms, rec->verify_ms);
+      rec->query_views, rec->extract_ms, rec->index_ms, rec->index_built ? " (built)" : "",
+      rec->search_ms, rec->match_ms + rec->verify_ms);
   result.fixes.push_back(std::move(fix));
   return done("");
 }

@@ -1,11 +1,14 @@
 // The street-view place recognizer (seed 000 section 3) as an engine::Engine, run by the server
-// when the map holds street views. At creation it loads every street view's pose, intrinsics
-// and precomputed SIFT features from the store (geoloc-map import-streetview; nothing is
-// recomputed) and builds the global FLANN index; prior-mode cell indices are built on first use.
-// Per keyframe: the keyframe and its virtual views are recognized among the street views
-// within sigma_factor * sigma + reach_m of the position prior (all of them without a prior:
-// the global mode), then the relative pose of the best street view and the keyframe comes from
-// the essential matrix of the verified correspondences. The street view's known geodetic pose
+// when the map holds street views. Nothing is loaded at creation (start-up does not grow with
+// the map): a query with a position prior loads the street views of its cell through the
+// store's footprint R*Tree (their pose and precomputed SIFT features from geoloc-map
+// import-streetview; nothing is recomputed), and the recognizer keeps the cells' indexes in a
+// least-recently-used cache capped by recognizer.max_cache_bytes; a query without a prior
+// loads every street view once (global mode, at most recognizer.max_global_views).
+// Per keyframe: the keyframe and its virtual views (those the attitude prior says can help) are
+// recognized among the street views within sigma_factor * sigma + reach_m of the position
+// prior, then the relative pose of the best street view and the keyframe comes from the
+// essential matrix of the verified correspondences. The street view's known geodetic pose
 // turns it into a fix: the camera rotation, and the camera centre on the ray from the street
 // view (its distance along the ray is unobservable from two views, so it is placed where the
 // prior is nearest to the ray with an uninformative sigma along it; across the ray the sigma
@@ -32,7 +35,8 @@ struct StreetViewEngineOptions {
   double search_sigma_factor = 3;
   double reach_m = 60;         // a street view this far from the camera may see the same facades
   bool global_search = true;   // without a position prior: every street view of the map
-  size_t max_street_views = 200000;
+                               // (up to recognizer.max_global_views; more: no fix, a reason)
+  size_t max_street_views = 200000;  // per footprint query of the store
   int min_pose_inliers = 15;   // essential-matrix inliers for a fix
   double pose_threshold_px = 2.0;
   double rotation_sigma_deg = 2.0;
@@ -44,10 +48,26 @@ struct StreetViewEngineOptions {
   absl::Status Validate() const;
 };
 
+// The map's street views as the recognizer's source: ids by the footprint R*Tree, each view's
+// camera centre (map ENU) and stored SIFT features. FAILED_PRECONDITION from Load when a street
+// view has no stored SIFT features (re-import it). Thread-safe as the store is.
+class StoreStreetViewSource final : public streetview::StreetViewSource {
+ public:
+  StoreStreetViewSource(ReferenceStore* store, const LocalFrame& frame, size_t limit)
+      : store_(store), frame_(frame), limit_(limit) {}
+  absl::StatusOr<std::vector<int64_t>> IdsIn(const streetview::PlaceBox& box) override;
+  absl::StatusOr<streetview::StreetViewEntry> Load(int64_t id) override;
+
+ private:
+  ReferenceStore* store_;
+  LocalFrame frame_;
+  size_t limit_;
+};
+
 class StreetViewEngine final : public engine::Engine {
  public:
-  // Loads the map's street views and their SIFT features. `store` must outlive the engine.
-  // FAILED_PRECONDITION when a street view has no stored SIFT features (re-import it).
+  // Reads the map's ENU origin only; street views are loaded by the queries that need them.
+  // `store` must outlive the engine.
   static absl::StatusOr<std::unique_ptr<StreetViewEngine>> Create(
       ReferenceStore* store, const StreetViewEngineOptions& options);
 
@@ -56,21 +76,19 @@ class StreetViewEngine final : public engine::Engine {
   absl::StatusOr<bool> HasDataNear(const engine::KeyframeInput& input) const override;
   absl::StatusOr<engine::EngineResult> Localize(const engine::KeyframeInput& input) const override;
 
-  size_t street_views() const { return views_.size(); }
+  // The recognizer's cache: what the queries so far have loaded.
+  streetview::PlaceCacheStats cache_stats() const { return recognizer_->cache_stats(); }
 
  private:
-  struct View {
-    int64_t id = 0;
-    Eigen::Vector3d position_in_enu;
-    Eigen::Quaterniond enu_from_cam;
-    cv::Matx33d K;
-  };
-  StreetViewEngine(ReferenceStore* store, const StreetViewEngineOptions& options)
-      : store_(store), options_(options) {}
+  StreetViewEngine(ReferenceStore* store, const StreetViewEngineOptions& options,
+                   const LocalFrame& frame)
+      : store_(store), options_(options), frame_(frame),
+        source_(store, frame, options.max_street_views) {}
 
   ReferenceStore* store_;
   StreetViewEngineOptions options_;
-  std::vector<View> views_;  // by id order, as the recognizer's entries
+  LocalFrame frame_;
+  StoreStreetViewSource source_;
   std::unique_ptr<streetview::PlaceRecognizer> recognizer_;
 };
 

@@ -87,7 +87,7 @@ class StreetViewEngineTest : public ::testing::Test {
 TEST_F(StreetViewEngineTest, RecognizesTheStreetViewAndFixesThePose) {
   auto engine = StreetViewEngine::Create(db_.get(), StreetViewEngineOptions());
   ASSERT_TRUE(engine.ok()) << engine.status();
-  EXPECT_EQ((*engine)->street_views(), 6u);
+  EXPECT_EQ((*engine)->cache_stats().loaded_views, 0u);  // nothing read at creation
   Eigen::Vector3d truth;
   Eigen::Matrix3d true_rot;
   engine::KeyframeInput input = Keyframe(3, &truth, &true_rot);
@@ -95,9 +95,19 @@ TEST_F(StreetViewEngineTest, RecognizesTheStreetViewAndFixesThePose) {
   prior.position_in_enu = truth + Eigen::Vector3d(6, -4, 1);
   prior.horizontal_sigma_m = 10;
   input.position = prior;
+  // The attitude prior (pitched 20 deg down): no virtual view turns it nearer the horizon by
+  // more than 5 deg, so only the keyframe itself is searched.
+  engine::CameraAttitudePrior attitude;
+  attitude.enu_from_cam = Eigen::Quaterniond(true_rot);
+  input.attitude = attitude;
   auto has = (*engine)->HasDataNear(input);
   ASSERT_TRUE(has.ok() && *has);
   auto result = (*engine)->Localize(input);
+  // The prior's cell was loaded through the footprint R*Tree: the six views, one index.
+  EXPECT_EQ((*engine)->cache_stats().loaded_views, 6u);
+  EXPECT_EQ((*engine)->cache_stats().cells, 1u);
+  EXPECT_NE(result->fixes.empty() ? std::string::npos : result->fixes[0].summary.find("1 views"),
+            std::string::npos);
   ASSERT_TRUE(result.ok()) << result.status();
   ASSERT_EQ(result->fixes.size(), 1u) << result->reason;
   const engine::FixCandidate& fix = result->fixes[0];
@@ -146,6 +156,16 @@ TEST_F(StreetViewEngineTest, GlobalModeAndRefusals) {
   ASSERT_TRUE(refused.ok());
   EXPECT_TRUE(refused->fixes.empty());
   EXPECT_FALSE(refused->reason.empty());
+  // A map larger than max_global_views: no prior gives no fix and says why (not an error).
+  StreetViewEngineOptions small;
+  small.recognizer.max_global_views = 5;
+  auto small_engine = StreetViewEngine::Create(db_.get(), small);
+  ASSERT_TRUE(small_engine.ok());
+  input.position.reset();
+  auto too_many = (*small_engine)->Localize(input);
+  ASSERT_TRUE(too_many.ok()) << too_many.status();
+  EXPECT_TRUE(too_many->fixes.empty());
+  EXPECT_NE(too_many->reason.find("max_global_views"), std::string::npos) << too_many->reason;
   // Global search off and no prior: HasDataNear says no.
   StreetViewEngineOptions local;
   local.global_search = false;

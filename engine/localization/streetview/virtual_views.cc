@@ -14,7 +14,7 @@ namespace {
 
 constexpr double kDegToRad = M_PI / 180.0;
 
-cv::Matx33d RotationAbout(double longitude_deg, double tilt_deg) {
+cv::Matx33d RotationAboutImpl(double longitude_deg, double tilt_deg) {
   const double phi = longitude_deg * kDegToRad;
   cv::Vec3d axis(std::cos(phi), std::sin(phi), 0);
   cv::Vec3d rvec = axis * (tilt_deg * kDegToRad);
@@ -54,6 +54,31 @@ bool WarpedBounds(const cv::Matx33d& H, cv::Size size, cv::Rect2d* box) {
 }
 
 }  // namespace
+
+cv::Matx33d ViewFromCamera(const VirtualView& view) {
+  return RotationAboutImpl(view.longitude_deg, view.tilt_deg);
+}
+
+std::vector<VirtualView> ViewsForAttitude(const std::vector<VirtualView>& views,
+                                          const cv::Matx33d& enu_from_cam,
+                                          ViewProjection projection, double margin_deg) {
+  if (projection != ViewProjection::kPerspective) return views;
+  auto elevation_deg = [](const cv::Vec3d& d) {
+    return std::atan2(d[2], std::hypot(d[0], d[1])) / kDegToRad;
+  };
+  const double camera = std::abs(elevation_deg(enu_from_cam * cv::Vec3d(0, 0, 1)));
+  std::vector<VirtualView> out;
+  for (const VirtualView& v : views) {
+    if (v.tilt_deg == 0) {
+      out.push_back(v);
+      continue;
+    }
+    // The virtual camera's optical axis: X_cam = view_from_cam^T X_view.
+    const cv::Vec3d axis = enu_from_cam * (ViewFromCamera(v).t() * cv::Vec3d(0, 0, 1));
+    if (std::abs(elevation_deg(axis)) < camera - margin_deg) out.push_back(v);
+  }
+  return out;
+}
 
 absl::Status VirtualViewOptions::Validate() const {
   if (tilts_deg.empty()) return absl::InvalidArgumentError("virtual views need at least one tilt");
@@ -125,7 +150,7 @@ absl::StatusOr<ViewWarp> ComputeViewWarp(const VirtualView& view, cv::Size image
     if (!(K(0, 0) > 0) || !(K(1, 1) > 0)) {
       return absl::InvalidArgumentError("perspective virtual views need a focal length");
     }
-    H = K * RotationAbout(view.longitude_deg, view.tilt_deg) * K.inv();
+    H = K * ViewFromCamera(view) * K.inv();
   } else {
     const double t = 1.0 / std::cos(std::abs(view.tilt_deg) * kDegToRad);
     const double phi = -view.longitude_deg * kDegToRad;  // rotate the tilt axis onto x
@@ -148,8 +173,16 @@ absl::StatusOr<ViewWarp> ComputeViewWarp(const VirtualView& view, cv::Size image
   return ViewWarp{view_from_image, size};
 }
 
-absl::StatusOr<ViewFeatures> ExtractViewFeatures(const cv::Mat& grey, const cv::Matx33d& K_in,
+absl::StatusOr<ViewFeatures> ExtractViewFeatures(const cv::Mat& grey, const cv::Matx33d& K,
                                                  const VirtualViewOptions& options) {
+  return ExtractViewFeatures(grey, K, options, options.Views(), nullptr);
+}
+
+absl::StatusOr<ViewFeatures> ExtractViewFeatures(const cv::Mat& grey, const cv::Matx33d& K_in,
+                                                 const VirtualViewOptions& options,
+                                                 const std::vector<VirtualView>& views,
+                                                 const Features* zero_view) {
+  if (views.empty()) return absl::InvalidArgumentError("virtual views: empty view list");
   if (absl::Status valid = options.Validate(); !valid.ok()) return valid;
   if (grey.empty() || grey.type() != CV_8UC1) {
     return absl::InvalidArgumentError("virtual views need a non-empty 8-bit grey image");
@@ -162,7 +195,7 @@ absl::StatusOr<ViewFeatures> ExtractViewFeatures(const cv::Mat& grey, const cv::
   FeatureOptions fo = options.features;
   fo.max_features = options.max_features_per_view;
   ViewFeatures out;
-  out.views = options.Views();
+  out.views = views;
   std::vector<cv::Mat> descriptor_blocks;
   for (size_t v = 0; v < out.views.size(); ++v) {
     const VirtualView& view = out.views[v];
@@ -189,7 +222,16 @@ absl::StatusOr<ViewFeatures> ExtractViewFeatures(const cv::Mat& grey, const cv::
                           cv::INTER_NEAREST, cv::BORDER_CONSTANT, 0);
       cv::erode(mask, mask, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(9, 9)));
     }
-    auto features = ExtractFeatures(view_image, fo, mask);
+    absl::StatusOr<Features> features;
+    if (view.tilt_deg == 0 && zero_view != nullptr) {
+      if (zero_view->detector != FeatureDetector::kSift ||
+          static_cast<size_t>(zero_view->descriptors.rows) != zero_view->keypoints.size()) {
+        return absl::InvalidArgumentError("virtual views: shared tilt-0 features are not SIFT");
+      }
+      features = *zero_view;
+    } else {
+      features = ExtractFeatures(view_image, fo, mask);
+    }
     if (!features.ok()) return features.status();
     const cv::Matx33d image_from_view = warp->view_from_image.inv();
     for (const cv::KeyPoint& kp : features->keypoints) {

@@ -62,10 +62,30 @@ struct ViewFeatures {
   std::vector<VirtualView> views;
 };
 
+// The rotation of a perspective view's virtual camera: X_view = view_from_cam * X_cam (camera
+// axes OpenCV); ComputeViewWarp's homography is K * view_from_cam * K^-1.
+cv::Matx33d ViewFromCamera(const VirtualView& view);
+
+// The views of `views` worth simulating for a camera with attitude enu_from_cam (camera axes in
+// ENU, z up): the zero tilt, and every perspective view whose optical axis is nearer the
+// horizon than the camera's by more than margin_deg (street views look along the street, so a
+// view turning a forward-oblique camera further from the horizon cannot help). The affine
+// model (no rotation) keeps every view.
+std::vector<VirtualView> ViewsForAttitude(const std::vector<VirtualView>& views,
+                                          const cv::Matx33d& enu_from_cam,
+                                          ViewProjection projection, double margin_deg);
+
 // Features of every view of an 8-bit grey image. `K` gives the perspective model's
 // intrinsics (when K(0,0) <= 0 a focal length of the image width is assumed, about 53 deg
 // horizontal field of view). Deterministic.
 absl::StatusOr<ViewFeatures> ExtractViewFeatures(const cv::Mat& grey, const cv::Matx33d& K,
                                                  const VirtualViewOptions& options);
+// The same for an explicit list of views (e.g. ViewsForAttitude's); `zero_view` (optional): the
+// tilt-0 view's features already computed with options.features and max_features_per_view
+// (e.g. shared by the keyframe's other engines), used instead of extracting them again.
+absl::StatusOr<ViewFeatures> ExtractViewFeatures(const cv::Mat& grey, const cv::Matx33d& K,
+                                                 const VirtualViewOptions& options,
+                                                 const std::vector<VirtualView>& views,
+                                                 const Features* zero_view = nullptr);
 
 }  // namespace geoloc::streetview

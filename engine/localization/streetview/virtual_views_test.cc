@@ -2,6 +2,7 @@
 #include "engine/localization/streetview/virtual_views.h"
 
 #include <algorithm>
+#include <cmath>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -118,6 +119,84 @@ TEST(VirtualViews, KeypointsMapBackToTheOriginalImage) {
     std::nth_element(errors.begin(), errors.begin() + errors.size() / 2, errors.end());
     EXPECT_LT(errors[errors.size() / 2], 1.5) << "projection " << static_cast<int>(projection);
   }
+}
+
+}  // namespace
+}  // namespace geoloc::streetview
+
+namespace geoloc::streetview {
+namespace {
+
+// Camera axes OpenCV in ENU: looking north, pitched down by pitch_deg.
+cv::Matx33d LookingNorth(double pitch_deg) {
+  const double a = pitch_deg * M_PI / 180.0;
+  const cv::Vec3d x(1, 0, 0), z(0, std::cos(a), -std::sin(a));
+  const cv::Vec3d y = z.cross(x);
+  return {x[0], y[0], z[0], x[1], y[1], z[1], x[2], y[2], z[2]};
+}
+
+double AxisElevationDeg(const VirtualView& v, const cv::Matx33d& enu_from_cam) {
+  const cv::Vec3d axis = enu_from_cam * (ViewFromCamera(v).t() * cv::Vec3d(0, 0, 1));
+  return std::atan2(axis[2], std::hypot(axis[0], axis[1])) * 180 / M_PI;
+}
+
+// Where the original principal point lands in the view image, as a fraction of its height
+// (through the warp only): a camera turned up by 40 deg sees the original's +-24.8 deg rows at
+// -15.2 .. -64.8 deg, its principal point (-40 deg) at 0.31 of the height from the top; one
+// turned down by 40 deg puts it at 0.69.
+double PrincipalPointRow(const VirtualView& v) {
+  const cv::Matx33d K = testing::TestK();
+  auto warp = ComputeViewWarp(v, cv::Size(640, 480), K, ViewProjection::kPerspective, 100);
+  EXPECT_TRUE(warp.ok());
+  const cv::Vec3d p = warp->view_from_image * cv::Vec3d(K(0, 2), K(1, 2), 1);
+  return p[1] / p[2] / warp->size.height;
+}
+
+TEST(VirtualViews, AttitudeKeepsTheViewsTurnedTowardsTheHorizon) {
+  const VirtualViewOptions o;
+  const std::vector<VirtualView> all = o.Views();  // 0, +40, -40
+  // Pitched 45 deg down: tilt 0 and the one view that looks 5 deg from the horizon.
+  const cv::Matx33d down = LookingNorth(45);
+  const std::vector<VirtualView> kept = ViewsForAttitude(all, down, o.projection, 5);
+  ASSERT_EQ(kept.size(), 2u);
+  EXPECT_EQ(kept[0].tilt_deg, 0);
+  EXPECT_NEAR(AxisElevationDeg(kept[1], down), -5, 1e-6);
+  EXPECT_NEAR(PrincipalPointRow(kept[1]), 0.31, 0.02);  // the warp of a camera turned up
+  for (const VirtualView& v : all) {
+    if (v.tilt_deg != 0 && v.tilt_deg != kept[1].tilt_deg) {
+      EXPECT_NEAR(AxisElevationDeg(v, down), -85, 1e-6);  // the dropped one: steeper
+      EXPECT_NEAR(PrincipalPointRow(v), 0.69, 0.02);
+    }
+  }
+  // Level: neither tilt helps. 30 deg down: the +-40 views reach 10 and 70 deg; the 10 deg
+  // one is 20 deg nearer the horizon, kept; with a 25 deg margin it is not.
+  EXPECT_EQ(ViewsForAttitude(all, LookingNorth(0), o.projection, 5).size(), 1u);
+  EXPECT_EQ(ViewsForAttitude(all, LookingNorth(30), o.projection, 5).size(), 2u);
+  EXPECT_EQ(ViewsForAttitude(all, LookingNorth(30), o.projection, 25).size(), 1u);
+  // The affine camera has no rotation: every view kept.
+  EXPECT_EQ(ViewsForAttitude(all, down, ViewProjection::kAffine, 5).size(), all.size());
+}
+
+// Shared tilt-0 features replace the extraction of that view (and must be SIFT).
+TEST(VirtualViews, SharedZeroViewFeaturesAreUsed) {
+  const cv::Mat grey = testing::Facade(3);
+  VirtualViewOptions o;
+  o.max_features_per_view = 400;
+  FeatureOptions fo = o.features;
+  fo.max_features = 400;
+  auto zero = ExtractFeatures(grey, fo);
+  ASSERT_TRUE(zero.ok());
+  auto full = ExtractViewFeatures(grey, testing::TestK(), o);
+  auto shared = ExtractViewFeatures(grey, testing::TestK(), o, o.Views(), &*zero);
+  ASSERT_TRUE(full.ok() && shared.ok());
+  ASSERT_EQ(full->keypoints.size(), shared->keypoints.size());
+  EXPECT_EQ(cv::norm(full->descriptors, shared->descriptors, cv::NORM_L1), 0);
+  Features orb = *zero;
+  orb.detector = FeatureDetector::kOrb;
+  EXPECT_EQ(ExtractViewFeatures(grey, testing::TestK(), o, o.Views(), &orb).status().code(),
+            absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(ExtractViewFeatures(grey, testing::TestK(), o, {}).status().code(),
+            absl::StatusCode::kInvalidArgument);
 }
 
 }  // namespace
