@@ -59,6 +59,8 @@ admission:
   keepalive_time_s: 30
   # A connection whose keepalive ping is not answered in this is closed, seconds
   keepalive_timeout_s: 10
+  # Free heap pages handed back to the system this often (after stream bursts such as an HTTP/2 rapid reset), seconds; 0 = never
+  malloc_trim_interval_s: 10
 
 limits:
   # Camera width * height, pixels
@@ -301,6 +303,10 @@ ortho:
   exclude_vehicles_from_pose: true
   # ... unless fewer than this would remain
   min_pose_points: 8
+  # PnP camera this many sigmas below the prior height: inliers lifted (roofs on a terrain-only DEM), height from the prior; 0 = off
+  raised_surface_sigmas: 4
+  # ... and at least this far below, metres
+  raised_surface_min_m: 3
   # Nearest tiles kept per registration
   max_tiles: 64
   # Map features kept per registration
@@ -357,6 +363,17 @@ marker:
     max_reprojection_px: 3
     # Smaller detections are dropped
     min_side_px: 8
+  # Printed size of markers not in the map (PnP depth); 0: unknown, rays only
+  unknown_size_m: 0
+  # Geolocate markers not in the map over a session's keyframes -> ObjectUpdates
+  geolocate_unknown: true
+  session:
+    # Keyframes that must see an unknown marker before it is geolocated
+    min_keyframes: 3
+    # Refuse an unknown marker whose rays span less than this angle
+    min_baseline_deg: 2
+    # Floor of the camera position sigma per axis used for unknown markers
+    camera_sigma_floor_m: 0.05
 
 streetview:
   # Place recognition against the map's street views (seed 000) -> rotation + ray fixes; loads every street view's features at start

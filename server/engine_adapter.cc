@@ -101,6 +101,7 @@ void SetKeyframePriors(const MapContext& map, const v1::Keyframe& k, const Fused
     p.position_in_enu = map.frame.ToEnu({g.latitude_deg(), g.longitude_deg(), g.height_m()});
     p.horizontal_sigma_m = k.gnss().horizontal_sigma_m();
     p.height_known = true;
+    p.vertical_sigma_m = std::max(0.0, k.gnss().vertical_sigma_m());
     input->position = p;
   }
   if (fused.state != PoseState::kNotInitialized) {
@@ -111,6 +112,7 @@ void SetKeyframePriors(const MapContext& map, const v1::Keyframe& k, const Fused
       p.position_in_enu = fused.enu_from_cam.translation;
       p.horizontal_sigma_m = std::max(sigma, 0.5);
       p.height_known = true;
+      p.vertical_sigma_m = std::sqrt(std::max(fused.position_covariance(2, 2), 0.25));
       input->position = p;
       engine::CameraAttitudePrior a;
       a.enu_from_cam = fused.enu_from_cam.rotation;
@@ -136,6 +138,7 @@ void SetRequestPriors(const MapContext& map, const v1::LocalizeFrameRequest& r,
     p.position_in_enu = map.frame.ToEnu(at);
     p.horizontal_sigma_m = r.prior().horizontal_sigma_m();
     p.height_known = true;
+    p.vertical_sigma_m = std::max(0.0, r.prior().vertical_sigma_m());
     input->position = p;
   }
   if (r.has_camera_attitude()) {
@@ -215,6 +218,9 @@ EnginesOutcome RunEngines(const MapContext& map, const std::string& encoded,
   for (const engine::Engine* engine : selected) {
     ++out.engines_run;
     absl::StatusOr<engine::EngineResult> result = engine->Localize(*input);
+    if (result.ok()) {
+      for (engine::MarkerSighting& m : result->markers) out.markers.push_back(std::move(m));
+    }
     if (!result.ok()) {
       fail(engine, result.status());
     } else if (result->fixes.empty()) {

@@ -63,6 +63,7 @@ struct EnginesOutcome {
   std::vector<Found> fixes;             // in engine order, each engine's best first
   std::vector<std::string> notes;       // "<engine>: <why no fix>", one per engine without one
   int engines_run = 0;                  // engines that had data near the priors and ran
+  std::vector<engine::MarkerSighting> markers;  // fiducial markers the engines saw
   absl::Status first_error;             // the first engine / decode error (also in notes)
 };
 

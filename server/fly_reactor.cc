@@ -44,7 +44,9 @@ FlyReactor::FlyReactor(grpc::CallbackServerContext* context, const MapContext* m
                               .fusion = options.fusion,
                               .limits = options.limits,
                               .resume_ttl_s = options.admission.resume_ttl_s,
-                              .serving = serving})) {}
+                              .serving = serving,
+                              .geolocate_markers = options.geolocate_markers,
+                              .markers = options.marker_session})) {}
 
 void FlyReactor::RefuseLocked(const std::string& why) {
   ++serving_->metrics.streams_refused;

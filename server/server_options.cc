@@ -471,6 +471,10 @@ std::vector<ServerOption> BuildOptionList() {
   GEOLOC_OPTION(r, ortho.vehicle_margin_px, "Growth of the detection boxes, pixels");
   GEOLOC_OPTION(r, ortho.exclude_vehicles_from_pose, "PnP skips inliers inside detection boxes");
   GEOLOC_OPTION(r, ortho.min_pose_points, "... unless fewer than this would remain");
+  GEOLOC_OPTION(r, ortho.raised_surface_sigmas,
+                "PnP camera this many sigmas below the prior height: inliers lifted (roofs on a "
+                "terrain-only DEM), height from the prior; 0 = off");
+  GEOLOC_OPTION(r, ortho.raised_surface_min_m, "... and at least this far below, metres");
   GEOLOC_OPTION(r, ortho.max_tiles, "Nearest tiles kept per registration");
   GEOLOC_OPTION(r, ortho.max_reference_features, "Map features kept per registration");
   GEOLOC_OPTION(r, ortho.cache_tiles, "Decoded tiles kept in the LRU cache");
@@ -505,6 +509,20 @@ std::vector<ServerOption> BuildOptionList() {
   GEOLOC_OPTION(r, marker.survey_rotation_sigma_deg, "Surveyed marker orientation 1-sigma");
   GEOLOC_OPTION(r, marker.detector.max_reprojection_px, "Largest corner RMS of a pose");
   GEOLOC_OPTION(r, marker.detector.min_side_px, "Smaller detections are dropped");
+  GEOLOC_OPTION(r, marker.unknown_size_m,
+                "Printed size of markers not in the map (PnP depth); 0: unknown, rays only");
+  r.Add("marker.geolocate_unknown", [](ServerOptions& o) -> auto& { return o.geolocate_markers; },
+        "Geolocate markers not in the map over a session's keyframes -> ObjectUpdates",
+        "--marker-geolocate-unknown,!--no-marker-geolocate-unknown");
+  r.Add("marker.session.min_keyframes",
+        [](ServerOptions& o) -> auto& { return o.marker_session.min_keyframes; },
+        "Keyframes that must see an unknown marker before it is geolocated");
+  r.Add("marker.session.min_baseline_deg",
+        [](ServerOptions& o) -> auto& { return o.marker_session.rays.min_baseline_angle_deg; },
+        "Refuse an unknown marker whose rays span less than this angle");
+  r.Add("marker.session.camera_sigma_floor_m",
+        [](ServerOptions& o) -> auto& { return o.marker_session.camera_sigma_floor_m; },
+        "Floor of the camera position sigma per axis used for unknown markers");
   r.Group("Street views (engine/localization/streetview/streetview_engine.h)");
   r.Add("streetview.enabled", [](ServerOptions& o) -> auto& { return o.enable_streetview; },
         "Place recognition against the map's street views (seed 000) -> rotation + ray fixes; "
@@ -606,6 +624,9 @@ absl::Status ServerOptions::Validate() const {
   }
   if (absl::Status s = marker.Validate(); !s.ok()) {
     return absl::InvalidArgumentError(absl::StrCat("marker: ", s.message()));
+  }
+  if (absl::Status s = marker_session.Validate(); !s.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("marker.session: ", s.message()));
   }
   if (absl::Status s = fusion.Validate(); !s.ok()) {
     return absl::InvalidArgumentError(absl::StrCat("fusion: ", s.message()));

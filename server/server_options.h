@@ -17,6 +17,7 @@
 #include "engine/fusion/fusion_options.h"
 #include "engine/localization/landmarks/landmark_engine.h"
 #include "engine/localization/markers/marker_engine.h"
+#include "engine/localization/markers/marker_session.h"
 #include "engine/localization/ortho_registrar_options.h"
 #include "server/admission.h"
 #include "server/validation.h"
@@ -53,6 +54,8 @@ struct ServerOptions {
   bool enable_marker = true;               // surveyed ArUco markers (where the map has some)
   bool enable_streetview = true;           // street-view place recognition (where the map has some)
   MarkerEngineOptions marker;              // marker.*
+  bool geolocate_markers = true;           // unknown markers -> objects (marker.geolocate_unknown)
+  MarkerSessionOptions marker_session;     // their per-session accumulator (marker.session.*)
 
   // OK when every value is in range; INVALID_ARGUMENT naming the first bad one.
   absl::Status Validate() const;

@@ -6,6 +6,9 @@
 #include <chrono>
 #include <cmath>
 #include <random>
+#include <set>
+
+#include <Eigen/Eigenvalues>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
@@ -86,6 +89,13 @@ PoseRecord ToRecord(int64_t session_id, const v1::KeyframePose& p) {
 }
 
 }  // namespace
+
+uint64_t MarkerTrackId(const std::string& dictionary, int marker_id) {
+  uint32_t hash = 2166136261u;
+  for (unsigned char c : dictionary) hash = (hash ^ c) * 16777619u;
+  const uint64_t folded = (hash >> 16) ^ (hash & 0xffffu);
+  return (uint64_t{1} << 62) | (folded << 16) | (static_cast<uint64_t>(marker_id) & 0xffffu);
+}
 
 std::string RandomHexId() {
   std::random_device device;
@@ -250,8 +260,10 @@ v1::KeyframePose Session::EstimatePose(const v1::Keyframe& keyframe, const Keyfr
         turn.queue_wait_ms);
   } else {
     const auto engines_begin = std::chrono::steady_clock::now();
-    answer = AddEngineFixes(keyframe, *fused, attitude, &note);
+    std::vector<engine::MarkerSighting> markers;
+    answer = AddEngineFixes(keyframe, *fused, attitude, &note, &markers);
     Record("engines", engines_begin);
+    if (options_.geolocate_markers && !markers.empty()) GeolocateMarkers(keyframe, markers, answer);
   }
   v1::KeyframePose pose = ToWirePose(*map_, answer);
   pose.set_degraded(turn.degrade);
@@ -279,7 +291,8 @@ std::optional<engine::CameraAttitudePrior> Session::SensorAttitude(const v1::Key
 
 FusedPose Session::AddEngineFixes(const v1::Keyframe& keyframe, const FusedPose& fused,
                                   const std::optional<engine::CameraAttitudePrior>& attitude,
-                                  std::string* note) {
+                                  std::string* note,
+                                  std::vector<engine::MarkerSighting>* markers) {
   if (map_->engines.empty() || !keyframe.has_jpeg()) return fused;
   engine::KeyframeInput input;
   input.seq = keyframe.seq();
@@ -288,6 +301,7 @@ FusedPose Session::AddEngineFixes(const v1::Keyframe& keyframe, const FusedPose&
   input.detections = ToDetectionBoxes(keyframe);
   SetKeyframePriors(*map_, keyframe, fused, attitude, &input);
   EnginesOutcome outcome = RunEngines(*map_, keyframe.jpeg(), &input);
+  *markers = std::move(outcome.markers);
   std::vector<std::string> notes = std::move(outcome.notes);
   const EnginesOutcome::Found* best = nullptr;
   const OrthoRegistration* ortho = nullptr;  // of the best accepted ortho fix
@@ -362,6 +376,101 @@ void Session::GeolocateObjects(const v1::Keyframe& keyframe, const OrthoRegistra
                                                                  "object not logged: ", s.message()))));
     }
     object_updates_.push_back(std::move(update));
+  }
+}
+
+void Session::GeolocateMarkers(const v1::Keyframe& keyframe,
+                               const std::vector<engine::MarkerSighting>& sightings,
+                               const FusedPose& pose) {
+  if (pose.state == PoseState::kNotInitialized) return;  // no camera pose to place them from
+  // The answered pose's covariance: position as fused, rotation from the heading sigma (the
+  // tilt is observed at least as well as the heading by VO + fixes).
+  Eigen::Matrix<double, 6, 6> covariance = Eigen::Matrix<double, 6, 6>::Zero();
+  covariance.topLeftCorner<3, 3>() = pose.position_covariance;
+  const double rot_sigma = std::max(pose.heading_sigma_deg, 0.05) * M_PI / 180;
+  covariance.bottomRightCorner<3, 3>() = Eigen::Matrix3d::Identity() * rot_sigma * rot_sigma;
+  std::map<std::string, std::vector<MarkerDetection>> unknown;
+  for (const engine::MarkerSighting& m : sightings) {
+    if (m.surveyed) continue;  // a fix already
+    MarkerDetection d;
+    d.marker_id = m.marker_id;
+    for (int c = 0; c < 4; ++c) d.corners_px[c] = cv::Point2d(m.corners_px[c].x(), m.corners_px[c].y());
+    d.size_m = m.size_m;
+    d.has_pose = m.has_pose;
+    d.pose.cam_from_marker = m.cam_from_marker;
+    d.pose.covariance = m.covariance;
+    unknown[m.dictionary].push_back(d);
+  }
+  for (const auto& [dictionary, detections] : unknown) {
+    auto it = marker_accumulators_.find(dictionary);
+    if (it == marker_accumulators_.end()) {
+      auto created = MarkerSessionAccumulator::Create(options_.markers);
+      if (!created.ok()) {
+        LOG(WARNING) << "session " << record_.public_id << ": marker accumulator: "
+                     << created.status().message();
+        return;
+      }
+      it = marker_accumulators_.emplace(dictionary, *std::move(created)).first;
+    }
+    if (absl::Status s = it->second.AddKeyframe(pose.enu_from_cam, covariance, camera_model_,
+                                                detections);
+        !s.ok()) {
+      GEOLOC_LOG_DEBUG << "session " << record_.public_id << " seq " << keyframe.seq()
+                       << ": markers not accumulated: " << s.message();
+      continue;
+    }
+    std::map<int, absl::Status> refused;
+    std::set<int> seen;  // only the markers this keyframe saw can have moved
+    for (const MarkerDetection& d : detections) seen.insert(d.marker_id);
+    for (const GeolocatedMarker& g : it->second.Geolocate(&refused, &seen)) {
+      const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> horizontal(g.covariance.topLeftCorner<2, 2>());
+      const double sigma = std::sqrt(std::max(horizontal.eigenvalues().maxCoeff(), 0.0));
+      auto sent = markers_sent_.find({dictionary, g.marker_id});
+      if (sent != markers_sent_.end()) {
+        const GeolocatedMarker& last = sent->second;
+        const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> last_h(last.covariance.topLeftCorner<2, 2>());
+        const double last_sigma = std::sqrt(std::max(last_h.eigenvalues().maxCoeff(), 0.0));
+        if ((g.enu - last.enu).head<2>().norm() <= 0.5 * last_sigma && sigma >= 0.8 * last_sigma &&
+            g.keyframes < 2 * last.keyframes) {
+          continue;
+        }
+      } else {
+        LOG(INFO) << absl::StrFormat(
+            "session %s seq %d: unknown marker %s #%d geolocated from %d keyframes (%s, baseline "
+            "%.1f deg), sigma %.3f m", record_.public_id, keyframe.seq(), dictionary, g.marker_id,
+            g.keyframes, g.metric ? "PnP depth" : "rays", g.baseline_deg, sigma);
+      }
+      markers_sent_[{dictionary, g.marker_id}] = g;
+      const GeodeticPoint at = map_->frame.ToGeodetic(g.enu);
+      v1::FlightUpdate update;
+      v1::ObjectUpdate* o = update.mutable_object();
+      o->set_track_id(MarkerTrackId(dictionary, g.marker_id));
+      o->set_class_name(absl::StrCat("marker:", dictionary, ":", g.marker_id));
+      o->mutable_position()->set_latitude_deg(at.latitude_deg);
+      o->mutable_position()->set_longitude_deg(at.longitude_deg);
+      o->mutable_position()->set_height_m(at.height_m);
+      o->set_sigma_m(sigma);
+      o->set_observation_count(g.keyframes);
+      ObjectRecord record;
+      record.session_id = record_.id;
+      record.track_id = o->track_id();
+      record.class_name = o->class_name();
+      record.latitude_deg = at.latitude_deg;
+      record.longitude_deg = at.longitude_deg;
+      record.height_m = at.height_m;
+      record.sigma_m = sigma;
+      record.observation_count = g.keyframes;
+      if (absl::Status s = map_->db->UpsertObject(record); !s.ok()) {
+        object_updates_.push_back(ErrorUpdate(keyframe.seq(), absl::UnavailableError(absl::StrCat(
+                                                                   "object not logged: ", s.message()))));
+      }
+      object_updates_.push_back(std::move(update));
+    }
+    for (const auto& [id, why] : refused) {
+      GEOLOC_LOG_DEBUG << "session " << record_.public_id << " seq " << keyframe.seq()
+                       << ": marker " << dictionary << " #" << id << " not geolocated: "
+                       << why.message();
+    }
   }
 }
 

@@ -6,6 +6,8 @@
 #include <chrono>
 #include <cstdint>
 #include <functional>
+#include <map>
+#include <utility>
 #include <string>
 #include <vector>
 
@@ -13,6 +15,7 @@
 #include "common/geo/geodetic.h"
 #include "engine/core/engine.h"
 #include "engine/fusion/session_fusion.h"
+#include "engine/localization/markers/marker_session.h"
 #include "engine/localization/object_geolocator.h"
 #include "engine/localization/ortho_types.h"
 #include "geoloc/v1/localization.pb.h"
@@ -30,6 +33,11 @@ struct SessionOptions {
   // Server-wide registry of sessions with a live writer and the metrics; null in unit tests
   // that run one Session alone (then nothing is claimed or recorded).
   ServingState* serving = nullptr;
+  // Markers that are not in the map, seen by the marker engine over several keyframes, are
+  // geolocated from the session's fused camera poses (MarkerSessionAccumulator) and answered as
+  // ObjectUpdates (track_id MarkerTrackId, class "marker:<dictionary>:<id>").
+  bool geolocate_markers = true;
+  MarkerSessionOptions markers;
 };
 
 // How one keyframe's turn came: how long it waited for a worker, and whether the server is
@@ -88,10 +96,16 @@ class Session {
   // is no fix.
   FusedPose AddEngineFixes(const v1::Keyframe& keyframe, const FusedPose& fused,
                            const std::optional<engine::CameraAttitudePrior>& attitude,
-                           std::string* note);
+                           std::string* note, std::vector<engine::MarkerSighting>* markers);
   // Geolocates the keyframe's detections through a successful registration; queues an
   // ObjectUpdate (and logs the object) for every track whose estimate moved beyond its sigma.
   void GeolocateObjects(const v1::Keyframe& keyframe, const OrthoRegistration& registration);
+  // Adds the keyframe's marker sightings with its answered pose to the session's accumulators
+  // and queues an ObjectUpdate (and logs the object) for every unknown marker that is newly
+  // geolocated, whose estimate moved beyond half its sigma, tightened by a fifth or rests on
+  // twice the keyframes of the one last answered.
+  void GeolocateMarkers(const v1::Keyframe& keyframe,
+                        const std::vector<engine::MarkerSighting>& sightings, const FusedPose& pose);
   // Feeds the keyframes already persisted for a resumed session back into fusion.
   void ReplayPersistedKeyframes(const std::vector<KeyframeRecord>& keyframes);
 
@@ -107,7 +121,15 @@ class Session {
   std::unique_ptr<SessionFusion> fusion_;
   ObjectGeolocator objects_;                   // per-track ground points through ortho fixes
   std::vector<v1::FlightUpdate> object_updates_;  // produced while answering a keyframe
+  // Unknown markers, per dictionary (the sightings of a resumed session's earlier keyframes
+  // are not persisted: a resumed session starts them afresh), and what was last answered.
+  std::map<std::string, MarkerSessionAccumulator> marker_accumulators_;
+  std::map<std::pair<std::string, int>, GeolocatedMarker> markers_sent_;
 };
+
+// The ObjectUpdate track id of an unknown marker: bit 62 set, a 16-bit FNV-1a hash of the
+// dictionary name, the marker id in the low 16 bits (client track ids should stay below 2^62).
+uint64_t MarkerTrackId(const std::string& dictionary, int marker_id);
 
 // 128 random bits as 32 hex characters (std::random_device).
 std::string RandomHexId();

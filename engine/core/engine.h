@@ -6,6 +6,7 @@
 #pragma once
 
 #include <any>
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -35,10 +36,25 @@ struct FixCandidate {
   std::any detail;
 };
 
+// One fiducial marker an engine saw in the keyframe (MarkerEngine), surveyed (its detection is
+// also a fix) or not (the session geolocates it from several keyframes).
+struct MarkerSighting {
+  std::string dictionary;       // e.g. "DICT_4X4_50"
+  int marker_id = 0;
+  bool surveyed = false;        // in the map
+  std::array<Eigen::Vector2d, 4> corners_px = {};  // raw pixels, marker TL, TR, BR, BL
+  double size_m = 0;            // printed side length used for the pose; 0 when unknown
+  bool has_pose = false;
+  Rigid3d cam_from_marker;      // valid when has_pose
+  // [t_x, t_y, t_z, w_x, w_y, w_z] of cam_from_marker in the camera frame (m, rad).
+  Eigen::Matrix<double, 6, 6> covariance = Eigen::Matrix<double, 6, 6>::Zero();
+};
+
 struct EngineResult {
   std::vector<FixCandidate> fixes;  // best first; empty when the engine could not localize
   std::string reason;               // why there is no fix (set whenever `fixes` is empty)
   double elapsed_ms = 0;            // wall time of Localize
+  std::vector<MarkerSighting> markers;  // fiducial markers seen (marker engine), else empty
 };
 
 class Engine {

@@ -44,3 +44,9 @@ geoloc_add_test(NAME integration/security SRCS security_test.cc
 if(TARGET test_integration_security)  # absent with GEOLOC_BUILD_TESTS=OFF
   add_dependencies(test_integration_security geoloc-server geoloc-map)
 endif()
+geoloc_add_test(NAME integration/marker_session_flight SRCS marker_session_flight_test.cc
+  LINK_LIBS geoloc::integration_testing geoloc::marker_scene geoloc::geo opencv_imgcodecs
+  LABELS integration process)
+if(TARGET test_integration_marker_session_flight)  # absent with GEOLOC_BUILD_TESTS=OFF
+  add_dependencies(test_integration_marker_session_flight ${integration_bins})
+endif()

@@ -55,12 +55,12 @@ double Median(std::vector<double> values) {
   return values[mid];
 }
 
-double RobustWeight(RobustLoss loss, double r, double scale) {
+double RobustWeight(RayLoss loss, double r, double scale) {
   const double a = std::abs(r) / scale;
   switch (loss) {
-    case RobustLoss::kNone: return 1;
-    case RobustLoss::kHuber: return a <= 1 ? 1 : 1 / a;
-    case RobustLoss::kCauchy: return 1 / (1 + a * a);
+    case RayLoss::kNone: return 1;
+    case RayLoss::kHuber: return a <= 1 ? 1 : 1 / a;
+    case RayLoss::kCauchy: return 1 / (1 + a * a);
   }
   return 1;
 }
@@ -133,7 +133,7 @@ absl::StatusOr<LineConvergence> ConvergeRays(const std::vector<Ray>& rays,
 
   // Start: the best ray pair by MSAC cost, or the plain least-squares point.
   Eigen::Vector3d p = SolveWeighted(unit, std::vector<double>(n, 1.0));
-  if (options.ransac_iterations > 0 && n >= 3 && options.loss != RobustLoss::kNone) {
+  if (options.ransac_iterations > 0 && n >= 3 && options.loss != RayLoss::kNone) {
     std::mt19937_64 rng(options.seed);
     std::uniform_int_distribution<int> pick(0, n - 1);
     const double th2 = options.ransac_threshold * options.ransac_threshold;
@@ -185,7 +185,7 @@ absl::StatusOr<LineConvergence> ConvergeRays(const std::vector<Ray>& rays,
   out.inliers.assign(n, false);
   std::vector<int> inl;
   for (int i = 0; i < n; ++i) {
-    if (options.loss == RobustLoss::kNone || robust[i] >= options.outlier_weight) {
+    if (options.loss == RayLoss::kNone || robust[i] >= options.outlier_weight) {
       out.inliers[i] = true;
       inl.push_back(i);
     }

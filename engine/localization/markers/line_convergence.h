@@ -21,14 +21,14 @@ struct Ray {
   Eigen::Vector3d direction = Eigen::Vector3d::UnitZ();
 };
 
-enum class RobustLoss { kNone, kHuber, kCauchy };
+enum class RayLoss { kNone, kHuber, kCauchy };
 
 struct LineConvergenceOptions {
   // Residual of ray i: its perpendicular distance d_i (the seed's eq. 8) or, when
   // angular_residuals, d_i / range_i (radians; rays from far cameras then weigh less, as their
   // pixel noise predicts).
   bool angular_residuals = true;
-  RobustLoss loss = RobustLoss::kCauchy;
+  RayLoss loss = RayLoss::kCauchy;
   // Loss scale: loss_k times the robust (MAD) residual spread, at least min_loss_scale (in the
   // residual's unit: radians, or the frame's unit when !angular_residuals).
   double loss_k = 2.5;

@@ -69,7 +69,7 @@ TEST(LineConvergenceTest, LeastSquaresMatchesBruteForce) {
   EXPECT_LE(SumSquaredRayDistances(rays, *ls), SumSquaredRayDistances(rays, brute) + 1e-12);
   // The plain options of ConvergeRays are eq. 14 exactly.
   LineConvergenceOptions plain;
-  plain.loss = RobustLoss::kNone;
+  plain.loss = RayLoss::kNone;
   plain.angular_residuals = false;
   plain.ransac_iterations = 0;
   auto converged = ConvergeRays(rays, plain);
@@ -104,7 +104,7 @@ TEST(LineConvergenceTest, RobustAgainstOutliersWherePlainFails) {
     // Huber (not redescending) only bounds the outliers' pull: 10% contamination.
     std::mt19937_64 rng2(500 + trial);
     const std::vector<Ray> fewer = MakeRays(target, 40, 0.003, 4, rng2);
-    options.loss = RobustLoss::kHuber;
+    options.loss = RayLoss::kHuber;
     auto huber = ConvergeRays(fewer, options);
     ASSERT_TRUE(huber.ok()) << huber.status();
     huber_err = std::max(huber_err, (huber->point - target).norm());
@@ -166,7 +166,7 @@ TEST(LineConvergenceTest, RefusesAPointBehindTheCameras) {
                            {Eigen::Vector3d(1, 0.1, 0), Eigen::Vector3d(1, 0.1, -0.1)}};
   for (Ray& r : rays) r.origin = r.direction.normalized() * 2;  // lines all through (0,0,0)
   LineConvergenceOptions options;
-  options.loss = RobustLoss::kNone;
+  options.loss = RayLoss::kNone;
   EXPECT_EQ(ConvergeRays(rays, options).status().code(), absl::StatusCode::kFailedPrecondition);
 }
 

@@ -21,6 +21,9 @@ absl::Status MarkerEngineOptions::Validate() const {
         "marker engine: search_sigma_factor, visibility_m, max_markers and the survey sigmas "
         "must be positive");
   }
+  if (!(unknown_size_m >= 0) || !std::isfinite(unknown_size_m)) {
+    return absl::InvalidArgumentError("marker engine: unknown_size_m must be >= 0 (0: unknown)");
+  }
   return absl::OkStatus();
 }
 
@@ -66,13 +69,27 @@ absl::StatusOr<engine::EngineResult> MarkerEngine::Localize(
     detector_options.dictionary = dictionary;
     detector_options.size_m_by_id.clear();
     for (const auto& [id, record] : markers) detector_options.size_m_by_id[id] = record.size_m;
-    detector_options.default_size_m = 0;  // markers not in the map: no pose
+    detector_options.default_size_m = options_.unknown_size_m;  // markers not in the map
     GEOLOC_ASSIGN_OR_RETURN(const MarkerDetector detector,
                             MarkerDetector::Create(detector_options));
     GEOLOC_ASSIGN_OR_RETURN(const std::vector<MarkerDetection> detections,
                             detector.Detect(input.image->grey(), input.camera));
     for (const MarkerDetection& detection : detections) {
       auto it = markers.find(detection.marker_id);
+      engine::MarkerSighting sighting;
+      sighting.dictionary = dictionary;
+      sighting.marker_id = detection.marker_id;
+      sighting.surveyed = it != markers.end();
+      for (int c = 0; c < 4; ++c) {
+        sighting.corners_px[c] = {detection.corners_px[c].x, detection.corners_px[c].y};
+      }
+      sighting.size_m = detection.size_m;
+      sighting.has_pose = detection.has_pose;
+      if (detection.has_pose) {
+        sighting.cam_from_marker = detection.pose.cam_from_marker;
+        sighting.covariance = detection.pose.covariance;
+      }
+      result.markers.push_back(std::move(sighting));
       if (it == markers.end()) continue;
       ++seen;
       if (!detection.has_pose) continue;
@@ -101,6 +118,9 @@ absl::StatusOr<engine::EngineResult> MarkerEngine::Localize(
   for (auto& f : fixes) result.fixes.push_back(std::move(f.second));
   if (result.fixes.empty() && seen > 0) {
     result.reason = absl::StrFormat("%d surveyed marker(s) seen, none with a pose", seen);
+  } else if (result.fixes.empty() && !result.markers.empty()) {
+    result.reason = absl::StrFormat("no surveyed marker seen (%d other marker(s))",
+                                    result.markers.size());
   }
   return done();
 }

@@ -1,5 +1,6 @@
 // MarkerEngine over a real SQLite map: two surveyed floor markers rendered into a keyframe give
-// camera fixes near the truth with consistent covariances; an unsurveyed marker gives none; no
+// camera fixes near the truth with consistent covariances; an unsurveyed marker gives none (it
+// is reported as a sighting, with a pose when unknown_size_m is set); no
 // markers near the prior or bad input are answered cleanly.
 #include "engine/localization/markers/marker_engine.h"
 
@@ -87,6 +88,12 @@ TEST_F(MarkerEngineTest, SurveyedMarkersGiveCameraFixes) {
   auto result = engine.Localize(input);
   ASSERT_TRUE(result.ok()) << result.status();
   ASSERT_EQ(result->fixes.size(), 2u) << result->reason;
+  ASSERT_EQ(result->markers.size(), 2u);
+  for (const engine::MarkerSighting& m : result->markers) {
+    EXPECT_TRUE(m.surveyed);
+    EXPECT_TRUE(m.has_pose);
+    EXPECT_DOUBLE_EQ(m.size_m, 0.4);
+  }
   const Rigid3d truth = EnuFromCam();
   for (const engine::FixCandidate& fix : result->fixes) {
     EXPECT_EQ(fix.source, ReferenceKind::kMarker);
@@ -111,7 +118,25 @@ TEST_F(MarkerEngineTest, UnsurveyedMarkersAndEmptyRegionsGiveNoFix) {
   auto none = engine.Localize(Input({stranger}));
   ASSERT_TRUE(none.ok());
   EXPECT_TRUE(none->fixes.empty());
-  EXPECT_EQ(none->reason, "no surveyed marker seen");
+  EXPECT_EQ(none->reason, "no surveyed marker seen (1 other marker(s))");
+  // The stranger is still reported (the session geolocates it): without a pose by default...
+  ASSERT_EQ(none->markers.size(), 1u);
+  EXPECT_EQ(none->markers[0].marker_id, 23);
+  EXPECT_EQ(none->markers[0].dictionary, "DICT_4X4_50");
+  EXPECT_FALSE(none->markers[0].surveyed);
+  EXPECT_FALSE(none->markers[0].has_pose);
+  // ... and with its PnP pose when the server is told the size of markers not in the map.
+  MarkerEngineOptions sized;
+  sized.unknown_size_m = 0.4;
+  auto posed = MarkerEngine(db_.get(), sized).Localize(Input({stranger}));
+  ASSERT_TRUE(posed.ok());
+  ASSERT_EQ(posed->markers.size(), 1u);
+  ASSERT_TRUE(posed->markers[0].has_pose);
+  const Eigen::Vector3d in_cam = EnuFromCam().Inverse() * stranger.world_from_marker.translation;
+  EXPECT_LT((posed->markers[0].cam_from_marker.translation - in_cam).norm(), 0.1);
+  EXPECT_GT(posed->markers[0].covariance(2, 2), 0);
+  sized.unknown_size_m = -1;
+  EXPECT_FALSE(sized.Validate().ok());
   engine::KeyframeInput far = Input(markers_);
   far.position->position_in_enu = {5000, 0, 0};
   EXPECT_FALSE(*engine.HasDataNear(far));

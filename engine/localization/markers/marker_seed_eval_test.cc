@@ -4,7 +4,11 @@
 // its split into a superior and a lower cluster, and horizon vs floor (their VO noise differs
 // by the feature depth: SeedScenarioOptions::depth_dependent_vo_noise). Ablations:
 // GEOLOC_MARKER_EVAL_ONE_SCALE (the seed's one VO scale, no path correction),
-// GEOLOC_MARKER_EVAL_UNIFORM_VO (the same VO noise at both attitudes). Goals: RMSE_xy <= 0.20 m,
+// GEOLOC_MARKER_EVAL_UNIFORM_VO (the same VO noise at both attitudes), GEOLOC_MARKER_EVAL_SMOOTH
+// (the scale smoothed over every detection, SmoothLogScale), GEOLOC_MARKER_EVAL_ORACLE_SCALE
+// (diagnostic: the true scale at the markers). Each attitude also prints the Brownian-bridge
+// floor: what the scale walk between the markers leaves even with the scale known exactly at
+// both (SeedRunResult::bridge_error_m). Goals: RMSE_xy <= 0.20 m,
 // RMSE_z <= 0.05 m (seed Table 4: 0.410 m, 0.064 m).
 #include <algorithm>
 #include <cmath>
@@ -85,6 +89,7 @@ struct Evaluation {
   int failed = 0;
   double mean_frames = 0, mean_origin_rays = 0, mean_target_rays = 0, mean_plane_deg = 0;
   double rms_scale_error = 0;
+  double rms_bridge_m = 0, mean_gap_keyframes = 0;  // the scale walk's floor (SeedRunResult)
 };
 
 Evaluation Evaluate(bool look_at_floor) {
@@ -104,6 +109,8 @@ Evaluation Evaluate(bool look_at_floor) {
     // Ablations: the seed's one-scale estimate; the same VO noise for both attitudes.
     if (std::getenv("GEOLOC_MARKER_EVAL_ONE_SCALE")) options.correct_vo_path = false;
     if (std::getenv("GEOLOC_MARKER_EVAL_UNIFORM_VO")) options.depth_dependent_vo_noise = false;
+    if (std::getenv("GEOLOC_MARKER_EVAL_SMOOTH")) options.smooth_scale = true;
+    if (std::getenv("GEOLOC_MARKER_EVAL_ORACLE_SCALE")) options.oracle_knot_scale = true;
     const testing::SeedRunResult r = testing::RunSeedScenario(options, *detector);
     if (!r.ok) {
       ++ev.failed;
@@ -112,9 +119,10 @@ Evaluation Evaluate(bool look_at_floor) {
     }
     if (std::getenv("GEOLOC_MARKER_EVAL_VERBOSE")) {
       std::printf("  run %d: error %.3f %.3f %.3f m, frames %d, rays %d/%d, baselines %.1f/%.1f deg, "
-                  "plane %.2f deg, target tilt %.2f deg, scale error %.2f%%\n", rep, r.error.x(), r.error.y(), r.error.z(),
+                  "plane %.2f deg, target tilt %.2f deg, scale error %.2f%%, bridge %.3f m\n", rep, r.error.x(), r.error.y(), r.error.z(),
                   r.rendered_frames, r.origin_rays, r.target_rays, r.origin_baseline_deg,
-                  r.target_baseline_deg, r.plane_correction_deg, r.target_tilt_deg, 100 * r.scale_error);
+                  r.target_baseline_deg, r.plane_correction_deg, r.target_tilt_deg, 100 * r.scale_error,
+                  r.bridge_error_m);
     }
     runs.push_back(r);
     ev.mean_frames += r.rendered_frames;
@@ -122,10 +130,14 @@ Evaluation Evaluate(bool look_at_floor) {
     ev.mean_target_rays += r.target_rays;
     ev.mean_plane_deg += r.plane_correction_deg;
     ev.rms_scale_error += r.scale_error * r.scale_error;
+    ev.rms_bridge_m += r.bridge_error_m * r.bridge_error_m;
+    ev.mean_gap_keyframes += r.gap_keyframes;
   }
   const double n = std::max<size_t>(1, runs.size());
   ev.mean_frames /= n, ev.mean_origin_rays /= n, ev.mean_target_rays /= n, ev.mean_plane_deg /= n;
   ev.rms_scale_error = std::sqrt(ev.rms_scale_error / n);
+  ev.rms_bridge_m = std::sqrt(ev.rms_bridge_m / n);
+  ev.mean_gap_keyframes /= n;
   ev.all = Summarize(runs);
   if (!runs.empty()) {
     std::vector<testing::SeedRunResult> superior, lower;
@@ -138,6 +150,9 @@ Evaluation Evaluate(bool look_at_floor) {
               "rays, %.0f target rays; plane correction %.2f deg; VO scale error RMS %.2f%%\n",
               name, ev.failed, ev.mean_frames, ev.mean_origin_rays, ev.mean_target_rays,
               ev.mean_plane_deg, 100 * ev.rms_scale_error);
+  std::printf("   keyframes between the last origin and the first target detection %.0f; the "
+              "along-track error the VO scale walk leaves there with the scale known exactly at "
+              "both (Brownian-bridge floor) RMS %.1f cm\n", ev.mean_gap_keyframes, 100 * ev.rms_bridge_m);
   Print("all", ev.all);
   Print("superior cluster", ev.superior);
   Print("lower cluster", ev.lower);

@@ -124,10 +124,13 @@ SeedRunResult RunSeedScenario(const SeedScenarioOptions& options, const MarkerDe
                             Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng)));
   std::vector<Rigid3d> drifted = {world_from_cam[0]};
   double log_scale = 0;
+  std::vector<double> true_log_scale = {0.0}, step_length = {0.0};  // per keyframe step
   for (size_t k = 1; k < world_from_cam.size(); ++k) {
     const Rigid3d step = world_from_cam[k - 1].Inverse() * world_from_cam[k];
     log_scale += scale_walk * gauss(rng);
     const double len = step.translation.norm();
+    true_log_scale.push_back(log_scale);
+    step_length.push_back(len);
     Rigid3d noisy = step;
     noisy.translation = std::exp(log_scale) * step.translation +
                         options.vo_translation_noise * len * Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng));
@@ -168,6 +171,19 @@ SeedRunResult RunSeedScenario(const SeedScenarioOptions& options, const MarkerDe
       ray.direction = vo_from_cam[k].rotation * d.pose.cam_from_marker.translation;
       rays[which].push_back(ray);
       detections[which].emplace_back(static_cast<int>(k), d);
+    }
+  }
+  if (!detections[0].empty() && !detections[1].empty()) {
+    int last_origin = 0, first_target = static_cast<int>(world_from_cam.size()) - 1;
+    for (const auto& [k, d] : detections[0]) last_origin = std::max(last_origin, k);
+    for (const auto& [k, d] : detections[1]) first_target = std::min(first_target, k);
+    if (first_target > last_origin) {
+      result.gap_keyframes = first_target - last_origin;
+      const double a = true_log_scale[last_origin], b = true_log_scale[first_target];
+      for (int k = last_origin + 1; k <= first_target; ++k) {
+        const double t = static_cast<double>(k - last_origin) / (first_target - last_origin);
+        result.bridge_error_m += step_length[k] * (std::exp(true_log_scale[k] - ((1 - t) * a + t * b)) - 1);
+      }
     }
   }
   result.origin_rays = static_cast<int>(rays[0].size());
@@ -283,6 +299,7 @@ SeedRunResult RunSeedScenario(const SeedScenarioOptions& options, const MarkerDe
     // Scale knots: per marker, lambda of the metric-detection fusion (PnP depth + VO path) at
     // the mean keyframe of its detections.
     std::vector<ScaleSample> knots;
+    std::vector<LogScaleObservation> observations;
     for (int which = 0; which < 2; ++which) {
       std::vector<MetricDetection> metric;
       double mean_k = 0;
@@ -296,9 +313,37 @@ SeedRunResult RunSeedScenario(const SeedScenarioOptions& options, const MarkerDe
       auto fused = FuseMarkerDetections(metric, fo);
       if (!fused.ok()) return {false, "fusion: " + std::string(fused.status().message())};
       knots.push_back({static_cast<int>(std::lround(mean_k / metric.size())), 1 / fused->vo_per_metre});
+      // Every detection's scale: PnP range over the VO range to the fused marker point.
+      for (size_t i = 0; i < metric.size(); ++i) {
+        if (!fused->inliers[i]) continue;
+        const Eigen::Vector3d& t = metric[i].marker_in_cam;
+        const double range = t.norm();
+        const double vo_range = (fused->point - metric[i].vo_from_cam.translation).norm();
+        if (!(range > 0) || !(vo_range > 0)) continue;
+        const Eigen::Vector3d u = t / range;
+        const double rel2 = u.dot(metric[i].covariance * u) / (range * range) +
+                            std::pow(fo.vo_sigma / vo_range, 2);
+        observations.push_back({detections[which][i].first, std::log(range / vo_range), std::sqrt(rel2)});
+      }
+    }
+    if (options.oracle_knot_scale) {  // diagnostic: the true scale at the knots
+      for (ScaleSample& knot : knots) {
+        knot.metres_per_vo_unit = 1 / (vo_from_world.scale * std::exp(true_log_scale[knot.keyframe]));
+      }
+    }
+    VoPathCorrectionOptions path_options;
+    if (options.smooth_scale) {
+      LogScaleSmootherOptions so;
+      so.walk_sigma = options.estimator_scale_walk;
+      auto smoothed = SmoothLogScale(static_cast<int>(vo_from_cam.size()), observations, so);
+      if (!smoothed.ok()) return {false, "scale smoother: " + std::string(smoothed.status().message())};
+      knots.clear();
+      for (size_t k = 0; k < smoothed->size(); ++k) knots.push_back({static_cast<int>(k), std::exp((*smoothed)[k])});
+      path_options.scale_half_window = 0;
     }
     auto corrected = CorrectVoPath(vo_from_cam, closest[0], knots,
-                                   {{closest[0], Eigen::Quaterniond::Identity()}, {closest[1], tilt}});
+                                   {{closest[0], Eigen::Quaterniond::Identity()}, {closest[1], tilt}},
+                                   path_options);
     if (!corrected.ok()) return {false, "path: " + std::string(corrected.status().message())};
     result.scale_error = corrected->anchor_scale * vo_from_world.scale - 1;
     // Both markers again, from the corrected (metric) cameras: the covariance-weighted mean.

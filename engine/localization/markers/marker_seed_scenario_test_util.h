@@ -40,6 +40,16 @@ struct SeedScenarioOptions {
   // Estimation: the seed's one VO scale for the whole path (false), or the path corrected by
   // the scale seen at every detection and the floor tilt at both markers (vo_path_correction.h).
   bool correct_vo_path = true;
+  // Path correction's scale: the log scale smoothed over every metric detection of both markers
+  // (SmoothLogScale: each detection's PnP range over its VO range, weighted by its PnP range
+  // sigma) with this VO scale walk per keyframe (the estimator's calibration: the nominal
+  // figure, not the repetition's); false (default, measured slightly better): one knot per
+  // marker (its fusion's scale at the mean keyframe of its detections).
+  bool smooth_scale = false;
+  double estimator_scale_walk = 0.003;
+  // Diagnostic (not an estimator): the knots (smooth_scale false) take the true VO scale at
+  // their keyframes, to separate the error of the scale seen at the markers from the rest.
+  bool oracle_knot_scale = false;
   double max_range_m = 5;           // render a keyframe only when a marker is nearer
   uint64_t seed = 1;
 };
@@ -56,6 +66,11 @@ struct SeedRunResult {
   double plane_correction_deg = 0;
   double scale_error = 0;           // estimated / true metres per VO unit - 1 (at the origin)
   double target_tilt_deg = 0;       // VO tilt drift seen at the target (floor normals)
+  // Diagnostic floor: the along-track error the VO scale walk leaves between the last origin
+  // detection and the first target detection even when the scale is known exactly at both
+  // (true log scale interpolated linearly between them, the Brownian-bridge mean), metres.
+  double bridge_error_m = 0;
+  int gap_keyframes = 0;            // keyframes between those two detections
 };
 
 // The target's true position in the origin marker's frame.

@@ -75,9 +75,11 @@ absl::Status MarkerSessionAccumulator::AddKeyframe(const Rigid3d& enu_from_cam,
   return absl::OkStatus();
 }
 
-std::vector<GeolocatedMarker> MarkerSessionAccumulator::Geolocate(std::map<int, absl::Status>* refused) const {
+std::vector<GeolocatedMarker> MarkerSessionAccumulator::Geolocate(std::map<int, absl::Status>* refused,
+                                                                  const std::set<int>* only) const {
   std::vector<GeolocatedMarker> out;
   for (const auto& [id, sightings] : sightings_) {
+    if (only != nullptr && only->count(id) == 0) continue;
     if (static_cast<int>(sightings.size()) < options_.min_keyframes) continue;
     // Rays (conditioning, and the refusal of near-parallel geometry).
     std::vector<Ray> rays;

@@ -58,9 +58,10 @@ class MarkerSessionAccumulator {
                            const std::vector<MarkerDetection>& detections,
                            const std::set<int>& surveyed = {});
 
-  // Every marker with >= min_keyframes sightings whose geolocation succeeds, by id; `refused`
-  // (optional) gets the ids that failed and why.
-  std::vector<GeolocatedMarker> Geolocate(std::map<int, absl::Status>* refused = nullptr) const;
+  // Every marker with >= min_keyframes sightings whose geolocation succeeds, by id (only those
+  // in `only` when given); `refused` (optional) gets the ids that failed and why.
+  std::vector<GeolocatedMarker> Geolocate(std::map<int, absl::Status>* refused = nullptr,
+                                          const std::set<int>* only = nullptr) const;
 
   int marker_count() const { return static_cast<int>(sightings_.size()); }
 

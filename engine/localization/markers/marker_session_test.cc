@@ -62,6 +62,12 @@ TEST(MarkerSessionTest, UnknownMarkersAreGeolocatedAndSurveyedSkipped) {
   EXPECT_EQ(markers[1].marker_id, 2);
   EXPECT_FALSE(markers[1].metric);
   EXPECT_LT((markers[1].enu - bare_marker.translation).norm(), 1e-4);
+  // Only the ids asked for.
+  const std::set<int> only = {2};
+  const auto just_two = acc->Geolocate(nullptr, &only);
+  ASSERT_EQ(just_two.size(), 1u);
+  EXPECT_EQ(just_two[0].marker_id, 2);
+  EXPECT_LT((just_two[0].enu - markers[1].enu).norm(), 1e-12);
   for (const GeolocatedMarker& m : markers) {
     EXPECT_EQ(m.keyframes, 12);
     EXPECT_GT(m.baseline_deg, 5);

@@ -50,6 +50,60 @@ absl::Status VoPathCorrectionOptions::Validate() const {
   return absl::OkStatus();
 }
 
+absl::Status LogScaleSmootherOptions::Validate() const {
+  if (!(walk_sigma > 0) || !(cauchy_k > 0) || robust_rounds < 0) {
+    return absl::InvalidArgumentError(
+        "log-scale smoother: walk_sigma and cauchy_k must be > 0, robust_rounds >= 0");
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<std::vector<double>> SmoothLogScale(int n, const std::vector<LogScaleObservation>& observations,
+                                                   const LogScaleSmootherOptions& options) {
+  if (absl::Status s = options.Validate(); !s.ok()) return s;
+  if (n < 1) return absl::InvalidArgumentError("log-scale smoother: empty path");
+  if (observations.empty()) return absl::InvalidArgumentError("log-scale smoother: no observation");
+  for (const LogScaleObservation& o : observations) {
+    if (o.keyframe < 0 || o.keyframe >= n) {
+      return absl::InvalidArgumentError(absl::StrCat("log-scale observation at keyframe ", o.keyframe,
+                                                     " outside the path of ", n));
+    }
+    if (!std::isfinite(o.log_scale) || !(o.sigma > 0) || !std::isfinite(o.sigma)) {
+      return absl::InvalidArgumentError("log-scale observations need a finite value and sigma > 0");
+    }
+  }
+  const double q = 1 / (options.walk_sigma * options.walk_sigma);
+  std::vector<double> weight(observations.size(), 1.0), x(n, 0.0);
+  for (int round = 0; round <= options.robust_rounds; ++round) {
+    // Normal equations: diagonal d, off-diagonal -q, right-hand side b.
+    std::vector<double> d(n, 0.0), b(n, 0.0);
+    for (int k = 0; k + 1 < n; ++k) d[k] += q, d[k + 1] += q;
+    for (size_t i = 0; i < observations.size(); ++i) {
+      const LogScaleObservation& o = observations[i];
+      const double w = weight[i] / (o.sigma * o.sigma);
+      d[o.keyframe] += w;
+      b[o.keyframe] += w * o.log_scale;
+    }
+    // Thomas algorithm (the matrix is symmetric positive definite with >= 1 observation).
+    std::vector<double> c(n, 0.0);
+    for (int k = 0; k < n; ++k) {
+      const double denom = d[k] - (k > 0 ? -q * c[k - 1] : 0.0);
+      if (!(denom > 0)) return absl::InternalError("log-scale smoother: singular system");
+      c[k] = (k + 1 < n ? -q : 0.0) / denom;
+      b[k] = (b[k] - (k > 0 ? -q * b[k - 1] : 0.0)) / denom;
+    }
+    x[n - 1] = b[n - 1];
+    for (int k = n - 2; k >= 0; --k) x[k] = b[k] - c[k] * x[k + 1];
+    if (round == options.robust_rounds) break;
+    for (size_t i = 0; i < observations.size(); ++i) {
+      const LogScaleObservation& o = observations[i];
+      const double r = (x[o.keyframe] - o.log_scale) / (o.sigma * options.cauchy_k);
+      weight[i] = 1 / (1 + r * r);
+    }
+  }
+  return x;
+}
+
 absl::StatusOr<VoPathCorrection> CorrectVoPath(const std::vector<Rigid3d>& vo_from_cam, int anchor,
                                                const std::vector<ScaleSample>& scales,
                                                const std::vector<TiltAnchor>& tilts,

@@ -51,6 +51,34 @@ struct VoPathCorrection {
   double anchor_scale = 0;                  // s_anchor: metric ~= anchor_scale * VO near anchor
 };
 
+// One noisy observation of the log VO scale (log metres per VO unit) at a keyframe, e.g. the
+// PnP range of a metric detection over its VO range, with its 1-sigma.
+struct LogScaleObservation {
+  int keyframe = 0;
+  double log_scale = 0;
+  double sigma = 0.01;  // > 0
+};
+
+struct LogScaleSmootherOptions {
+  // 1-sigma of the VO's log-scale random walk per keyframe step (the VO's calibrated drift).
+  double walk_sigma = 0.003;
+  // Robust reweighting: observations whose normalized residual exceeds cauchy_k are
+  // down-weighted by the Cauchy weight 1 / (1 + (r / cauchy_k)^2), over this many rounds.
+  double cauchy_k = 2.5;
+  int robust_rounds = 3;
+  absl::Status Validate() const;  // INVALID_ARGUMENT for non-positive values
+};
+
+// The posterior mean of the per-keyframe log scale x_0 .. x_{n-1} of a random walk
+// (x_k - x_{k-1} ~ N(0, walk_sigma^2)) given the observations: the minimiser of
+//   sum_k (x_k - x_{k-1})^2 / walk_sigma^2 + sum_i w_i (x_{k_i} - z_i)^2 / sigma_i^2,
+// a tridiagonal system (the Rauch-Tung-Striebel smoother's mean), solved exactly; between
+// observed stretches it is the linear Brownian-bridge interpolation, at either end of an
+// observed stretch it weighs every observation of the stretch. INVALID_ARGUMENT for bad
+// options, n < 1, no observation, one outside the path or a non-finite / non-positive sigma.
+absl::StatusOr<std::vector<double>> SmoothLogScale(int n, const std::vector<LogScaleObservation>& observations,
+                                                   const LogScaleSmootherOptions& options = {});
+
 // INVALID_ARGUMENT for bad options, an empty path, an anchor outside it, no scale sample, a
 // sample or tilt anchor outside the path, a non-positive or non-finite scale, or an invalid
 // rotation.

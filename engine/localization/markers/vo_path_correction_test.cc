@@ -6,6 +6,8 @@
 #include <cmath>
 #include <random>
 
+#include <Eigen/Dense>
+
 #include <gtest/gtest.h>
 
 namespace geoloc {
@@ -87,6 +89,61 @@ TEST(VoPathCorrectionTest, BadInputIsAnError) {
   VoPathCorrectionOptions bad;
   bad.scale_half_window = -1;
   EXPECT_FALSE(CorrectVoPath(p.vo, 0, {{3, 1}}, {}, bad).ok());
+}
+
+// The smoother against the dense normal equations solved by Eigen (no robust rounds), a
+// gap between two observed stretches interpolated linearly, a gross outlier down-weighted.
+TEST(LogScaleSmootherTest, MatchesDenseLeastSquaresAndBridgesGaps) {
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> g(0, 1);
+  const int n = 60;
+  std::vector<LogScaleObservation> obs;
+  for (int k = 0; k < 12; ++k) obs.push_back({k, 0.1 + 0.02 * g(rng), 0.02 + 0.01 * k});
+  for (int k = 45; k < 55; ++k) obs.push_back({k, -0.05 + 0.02 * g(rng), 0.03});
+  obs.push_back({50, -0.04, 0.01});  // two at one keyframe
+  LogScaleSmootherOptions options;
+  options.walk_sigma = 0.004;
+  options.robust_rounds = 0;
+  auto x = SmoothLogScale(n, obs, options);
+  ASSERT_TRUE(x.ok()) << x.status();
+  Eigen::MatrixXd a = Eigen::MatrixXd::Zero(n, n);
+  Eigen::VectorXd b = Eigen::VectorXd::Zero(n);
+  const double q = 1 / (options.walk_sigma * options.walk_sigma);
+  for (int k = 0; k + 1 < n; ++k) {
+    a(k, k) += q, a(k + 1, k + 1) += q, a(k, k + 1) -= q, a(k + 1, k) -= q;
+  }
+  for (const auto& o : obs) {
+    a(o.keyframe, o.keyframe) += 1 / (o.sigma * o.sigma);
+    b(o.keyframe) += o.log_scale / (o.sigma * o.sigma);
+  }
+  const Eigen::VectorXd dense = a.ldlt().solve(b);
+  for (int k = 0; k < n; ++k) EXPECT_NEAR((*x)[k], dense(k), 1e-9) << k;
+  // Linear across the unobserved keyframes 12 .. 44, constant beyond the last observation.
+  for (int k = 13; k < 44; ++k) {
+    const double t = (k - 11.0) / (45.0 - 11.0);
+    EXPECT_NEAR((*x)[k], (1 - t) * (*x)[11] + t * (*x)[45], 1e-9) << k;
+  }
+  for (int k = 55; k < n; ++k) EXPECT_NEAR((*x)[k], (*x)[54], 1e-12);
+  // A gross outlier moves the robust estimate far less than the plain one.
+  std::vector<LogScaleObservation> with_outlier = obs;
+  with_outlier.push_back({6, 0.6, 0.02});
+  auto plain = SmoothLogScale(n, with_outlier, options);
+  options.robust_rounds = 3;
+  auto robust = SmoothLogScale(n, with_outlier, options);
+  ASSERT_TRUE(plain.ok() && robust.ok());
+  EXPECT_GT(std::abs((*plain)[6] - (*x)[6]), 0.02);
+  EXPECT_LT(std::abs((*robust)[6] - (*x)[6]), 0.3 * std::abs((*plain)[6] - (*x)[6]));
+}
+
+TEST(LogScaleSmootherTest, BadInputIsAnError) {
+  EXPECT_FALSE(SmoothLogScale(0, {{0, 0, 0.1}}).ok());
+  EXPECT_FALSE(SmoothLogScale(5, {}).ok());
+  EXPECT_FALSE(SmoothLogScale(5, {{5, 0, 0.1}}).ok());
+  EXPECT_FALSE(SmoothLogScale(5, {{1, 0, 0}}).ok());
+  EXPECT_FALSE(SmoothLogScale(5, {{1, NAN, 0.1}}).ok());
+  LogScaleSmootherOptions bad;
+  bad.walk_sigma = 0;
+  EXPECT_FALSE(SmoothLogScale(5, {{1, 0, 0.1}}, bad).ok());
 }
 
 }  // namespace
