@@ -23,6 +23,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
 #include "common/util/cli.h"
+#include "tests/bench/flight_files.h"
 #include "engine/localization/object_geolocator.h"
 #include "engine/localization/ortho_registrar.h"
 #include "engine/localization/terrain.h"
@@ -31,58 +32,11 @@
 namespace geoloc {
 namespace {
 
-using Rows = std::vector<std::vector<std::string>>;
-
-Rows ReadCsv(const std::string& path) {
-  Rows rows;
-  std::ifstream in(path);
-  std::string line;
-  bool header = true;
-  while (std::getline(in, line)) {
-    if (line.empty() || line[0] == '#') continue;
-    if (header) {
-      header = false;
-      continue;
-    }
-    rows.push_back(absl::StrSplit(line, ','));
-  }
-  return rows;
-}
-
-double D(const std::string& s) {
-  double v = 0;
-  (void)absl::SimpleAtod(s, &v);
-  return v;
-}
-
-bool ReadCamera(const std::string& path, CameraModel* camera) {
-  std::ifstream in(path);
-  std::string line;
-  std::map<std::string, std::string> kv;
-  while (std::getline(in, line)) {
-    const size_t colon = line.find(':');
-    if (line.empty() || line[0] == '#' || colon == std::string::npos) continue;
-    kv[line.substr(0, colon)] = line.substr(colon + 1);
-  }
-  camera->width = static_cast<int>(D(kv["width"]));
-  camera->height = static_cast<int>(D(kv["height"]));
-  camera->K = cv::Matx33d(D(kv["fx"]), 0, D(kv["cx"]), 0, D(kv["fy"]), D(kv["cy"]), 0, 0, 1);
-  std::string dist = kv["distortion"];
-  dist.erase(std::remove_if(dist.begin(), dist.end(), [](char c) { return c == '[' || c == ']'; }),
-             dist.end());
-  std::vector<double> coefficients;
-  for (const std::string& v : std::vector<std::string>(absl::StrSplit(dist, ','))) {
-    coefficients.push_back(D(v));
-  }
-  if (coefficients.size() == 5) camera->dist = cv::Mat(coefficients, true).reshape(1, 1);
-  return camera->Validate().ok();
-}
-
-double Percentile(std::vector<double> v, double p) {
-  if (v.empty()) return NAN;
-  std::sort(v.begin(), v.end());
-  return v[std::min(v.size() - 1, static_cast<size_t>(p * (v.size() - 1) + 0.5))];
-}
+using bench::D;
+using bench::Percentile;
+using bench::ReadCamera;
+using bench::ReadCsv;
+using bench::Rows;
 
 double Mean(const std::vector<double>& v) {
   double s = 0;

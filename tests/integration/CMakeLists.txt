@@ -34,6 +34,13 @@ geoloc_add_test(NAME integration/marker_fix SRCS marker_fix_test.cc
 if(TARGET test_integration_marker_fix)  # absent with GEOLOC_BUILD_TESTS=OFF
   add_dependencies(test_integration_marker_fix ${integration_bins})
 endif()
+geoloc_add_test(NAME integration/landmark_fix SRCS landmark_fix_test.cc
+  LINK_LIBS geoloc::integration_testing geoloc::landmarks geoloc::geo geoloc::map geoloc::testing opencv_imgcodecs
+    opencv_imgproc
+  LABELS integration process)
+if(TARGET test_integration_landmark_fix)  # absent with GEOLOC_BUILD_TESTS=OFF
+  add_dependencies(test_integration_landmark_fix ${integration_bins})
+endif()
 geoloc_add_test(NAME integration/admission SRCS admission_test.cc
   LINK_LIBS geoloc::integration_testing LABELS integration process)
 if(TARGET test_integration_admission)  # absent with GEOLOC_BUILD_TESTS=OFF

@@ -74,7 +74,8 @@ Path StreetWalk(const World& w, Rng& rng, double length_m) {
 }  // namespace
 
 const std::vector<std::string>& ProfileNames() {
-  static const std::vector<std::string> names = {"survey", "street", "markers", "transit", "long"};
+  static const std::vector<std::string> names = {"survey", "street", "markers", "transit", "long",
+                                                 "landmarks"};
   return names;
 }
 
@@ -144,6 +145,52 @@ absl::StatusOr<std::vector<FlightPose>> MakeTrajectory(const World& w, const std
     for (const auto& p : order) path.push_back(p);
     path.push_back(order.back() + 60 * d1);
     agl = [](double s) { return 30.0 + 2.0 * std::sin(s / 70.0); };
+  } else if (profile == "landmarks") {
+    // Seed 003's landmark flight, issue 12: nadir at 30 m AGL, 12.5 m/s, a frame every 2 s
+    // (25 m: the 28 m along-track footprint tiles the ground). First a lawnmower over the
+    // whole world (long stretches with no landmark, over every look-alike), then eight 60 m
+    // crossings (four directions, both ways) over every ground-level landmark (roundabouts;
+    // 30 m above the terrain is too close to a roof), each padded so that a frame falls within
+    // a few metres of the landmark's centre (offsets 0, +-2.5, +-5 m along track).
+    info = {profile, 12.5, 2.0, 90.0, 30.0};
+    const double step = info.speed_mps * info.frame_interval_s;
+    const double half = 0.4 * w.options.size_m;
+    const double spacing = std::max(100.0, 0.3 * w.options.size_m);
+    int row = 0;
+    for (double y = -half; y <= half + 1e-6; y += spacing, ++row) {
+      const double x0 = row % 2 == 0 ? -half : half;
+      path.push_back({x0, y});
+      path.push_back({-x0, y});
+    }
+    const double offsets[8] = {0, 2.5, -2.5, 5, -5, 1.25, -1.25, 3.75};
+    for (const Landmark& l : w.landmarks) {
+      if (l.kind != "roundabout") continue;
+      const Eigen::Vector2d c = l.center_enu.head<2>();
+      for (int k = 0; k < 8; ++k) {
+        const double a = (k % 4) * M_PI / 4 + (k >= 4 ? M_PI : 0);
+        const Eigen::Vector2d d(std::cos(a), std::sin(a)), n(-d.y(), d.x());
+        const Eigen::Vector2d start = c - 30 * d;
+        // Arc length at the centre if flown straight to `start`; pad with a sideways dogleg
+        // (out by pad / 2 and back) so that it lands on a frame plus the offset.
+        const double arc = PathLength(path) + (start - path.back()).norm() + 30;
+        const double pad = std::fmod(std::fmod(offsets[k] - arc, step) + 2 * step, step);
+        if (pad > 1e-3) {
+          // Out and back perpendicular to the approach, away from the crossing line.
+          const Eigen::Vector2d mid = 0.5 * (path.back() + start);
+          const Eigen::Vector2d to = start - path.back();
+          const Eigen::Vector2d side =
+              to.norm() > 1e-6 ? Eigen::Vector2d(-to.y(), to.x()).normalized() : n;
+          // Replace the straight leg by path.back() -> mid + h * side -> start, h chosen so
+          // that the two legs are longer than the straight one by exactly `pad`.
+          const double half_leg = 0.5 * to.norm(), target = half_leg + 0.5 * pad;
+          const double h = std::sqrt(std::max(0.0, target * target - half_leg * half_leg));
+          path.push_back(mid + h * side);
+        }
+        path.push_back(start);
+        path.push_back(c + 30 * d);
+      }
+    }
+    agl = [](double s) { return 30.0 + 1.0 * std::sin(s / 90.0); };
   } else {
     return absl::InvalidArgumentError(absl::StrCat("unknown profile '", profile, "'"));
   }

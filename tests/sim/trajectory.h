@@ -2,7 +2,8 @@
 // times. survey (seed 001: lawnmower at 35 m, 20 deg off nadir), street (seed 000: along
 // streets at 15 m, forward-oblique), markers (seed 002: 8 m nadir pass with a right-angle turn
 // over the origin and target markers 16 m apart), transit (seed 003: nadir at 30 m over the
-// landmarks), long (5 km over the street grid, 30-55 m, oblique).
+// landmarks), long (5 km over the street grid, 30-55 m, oblique), landmarks (issue 12: a
+// lawnmower over the world at 30 m, nadir, then eight crossings of every roundabout).
 #pragma once
 
 #include <string>

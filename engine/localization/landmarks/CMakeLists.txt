@@ -6,7 +6,7 @@ geoloc_add_library(NAME landmarks
   PUBLIC_LINK_LIBS geoloc::localization geoloc::geo geoloc::image geoloc::map Eigen3::Eigen
     opencv_core absl::status absl::statusor
   PRIVATE_LINK_LIBS geoloc::util opencv_imgproc opencv_imgcodecs opencv_calib3d
-    opencv_features2d absl::strings absl::str_format)
+    opencv_features2d opencv_flann absl::strings absl::str_format)
 
 geoloc_add_test(NAME landmarks/gcp_fit SRCS gcp_fit_test.cc LINK_LIBS geoloc::landmarks)
 geoloc_add_test(NAME landmarks/landmark_recognizer SRCS landmark_recognizer_test.cc
@@ -30,6 +30,6 @@ endif()
 geoloc_add_library(NAME landmark_engine
   SRCS landmark_engine.cc
   PUBLIC_LINK_LIBS geoloc::engine_core geoloc::landmarks
-  PRIVATE_LINK_LIBS geoloc::util absl::str_format)
+  PRIVATE_LINK_LIBS geoloc::util opencv_imgproc absl::str_format)
 geoloc_add_test(NAME landmarks/landmark_engine SRCS landmark_engine_test.cc
   LINK_LIBS geoloc::landmark_engine geoloc::importers geoloc::db geoloc::testing opencv_imgproc)

@@ -1,7 +1,7 @@
 // geoloc-landmark-benchmark: recognition latency per 640x480 keyframe against N templates on
 // one core (cv::setNumThreads(1)): AKAZE on the keyframe, the shortlist vote over all templates'
 // descriptors, and verification (matching, USAC affine, edge correlation) of the shortlist;
-// N = 1, 10, 100, 1000 (issue 12: median <= 150 ms at 100, growth towards 10,000).
+// N = 1, 10, 100, 1000, 10,000 (issue 12: median <= 150 ms at 100, growth towards 10,000).
 #include <cmath>
 #include <map>
 #include <random>
@@ -55,6 +55,9 @@ const Fixture& GetFixture(int n) {
   auto it = cache->find(n);
   if (it != cache->end()) return it->second;
   static const cv::Mat world = Texture(4096, 4096, 7);
+  // Beyond 1000 templates, from a second world of the same kind (no overlap with the keyframe).
+  static cv::Mat other;
+  if (n > 1000 && other.empty()) other = Texture(4096, 4096, 8);
   Fixture& f = (*cache)[n];
   // Keyframe: the world around (1000, 1000) rotated 30 deg at 0.8 scale.
   cv::Mat a = cv::getRotationMatrix2D({1000, 1000}, 30, 0.8);
@@ -65,7 +68,10 @@ const Fixture& GetFixture(int n) {
   std::uniform_int_distribution<int> pos(0, 4096 - 201);
   for (int i = 0; i < n; ++i) {
     cv::Rect r(900, 900, 200, 200);
-    if (i > 0) {
+    const bool far = i >= 1000;
+    if (far) {
+      r = cv::Rect(pos(rng), pos(rng), 200, 200);
+    } else if (i > 0) {
       do {
         r = cv::Rect(pos(rng), pos(rng), 200, 200);
       } while (std::abs(r.x - 900) < 600 && std::abs(r.y - 900) < 600);
@@ -75,11 +81,11 @@ const Fixture& GetFixture(int n) {
     record.name = "t" + std::to_string(i);
     record.gcps = {{0, 0, -33.70, 24.40, 0}, {199, 0, -33.70, 24.402, 0},
                    {0, 199, -33.702, 24.40, 0}};
-    auto t = MakeLandmarkTemplate(record, world(r), LocalFrame({-33.7, 24.4, 0}),
+    auto t = MakeLandmarkTemplate(record, far ? other(r) : world(r), LocalFrame({-33.7, 24.4, 0}),
                                   f.options.features);
     if (t.ok()) f.templates.push_back(*std::move(t));
   }
-  f.index = BuildDescriptorIndex(f.templates);
+  f.index = BuildDescriptorIndex(f.templates, f.options);
   return f;
 }
 
@@ -106,20 +112,21 @@ void BM_VerifyOne(benchmark::State& state) {
 BENCHMARK(BM_VerifyOne)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->MinTime(1.0);
 
 // The shortlist vote alone: the keyframe's strongest features against all N templates'
-// descriptors (popcount brute force), as RecognizeLandmarks runs it.
+// descriptors (popcount brute force below options.index_min_rows rows, a FLANN tree above), as
+// RecognizeLandmarks runs it with an index built once.
 void BM_Vote(benchmark::State& state) {
   const Fixture& f = GetFixture(static_cast<int>(state.range(0)));
   auto q = MakeLandmarkQuery(f.keyframe, f.options);
   LandmarkRecognizerOptions o = f.options;
   o.shortlist = 1;
-  o.min_inliers = 1 << 20;  // vote only: nobody reaches the verification
+  o.min_votes = 1 << 20;  // vote only: nobody reaches the verification
   for (auto _ : state) {
     auto m = RecognizeLandmarks(*q, f.templates, o, &f.index);
     benchmark::DoNotOptimize(m);
   }
   state.counters["descriptors"] = f.index.descriptors.rows;
 }
-BENCHMARK(BM_Vote)->Arg(10)->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond)->MinTime(1.0);
+BENCHMARK(BM_Vote)->Arg(10)->Arg(100)->Arg(1000)->Arg(10000)->Unit(benchmark::kMillisecond)->MinTime(1.0);
 
 // Whole recognition of one keyframe: features + vote + verification of the shortlist.
 void BM_RecognizeKeyframe(benchmark::State& state) {
@@ -138,7 +145,7 @@ void BM_RecognizeKeyframe(benchmark::State& state) {
       static_cast<double>(recognized) / static_cast<double>(state.iterations());
 }
 BENCHMARK(BM_RecognizeKeyframe)
-    ->Arg(1)->Arg(10)->Arg(100)->Arg(1000)
+    ->Arg(1)->Arg(10)->Arg(100)->Arg(1000)->Arg(10000)
     ->Unit(benchmark::kMillisecond)->MinTime(2.0)->Repetitions(3)->ReportAggregatesOnly(true);
 
 }  // namespace

@@ -6,6 +6,8 @@
 #include <chrono>
 #include <cmath>
 
+#include <opencv2/imgproc.hpp>
+
 #include "absl/strings/str_format.h"
 #include "common/util/status_macros.h"
 #include "engine/core/search_region.h"
@@ -14,6 +16,10 @@ namespace geoloc {
 
 absl::Status LandmarkEngineOptions::Validate() const {
   if (absl::Status s = georeference.Validate(); !s.ok()) return s;
+  if (absl::Status s = recognizer.Validate(); !s.ok()) return s;
+  if (!std::isfinite(max_query_oversampling)) {
+    return absl::InvalidArgumentError("landmark engine: max_query_oversampling must be finite");
+  }
   if (max_candidates < 1 || !(search_sigma_factor > 0) || !(footprint_radius_m > 0)) {
     return absl::InvalidArgumentError(
         "landmark engine: max_candidates >= 1, search_sigma_factor > 0 and footprint_radius_m "
@@ -72,10 +78,61 @@ absl::StatusOr<engine::EngineResult> LandmarkEngine::Localize(
     GEOLOC_ASSIGN_OR_RETURN(std::shared_ptr<const LandmarkTemplate> t, Template(row.id));
     candidates.push_back(*t);  // cv::Mat members share their data
   }
-  GEOLOC_ASSIGN_OR_RETURN(const LandmarkQuery query,
-                          MakeLandmarkQuery(input.image->grey(), options_.recognizer));
-  GEOLOC_ASSIGN_OR_RETURN(const std::vector<LandmarkMatch> matches,
-                          RecognizeLandmarks(query, candidates, options_.recognizer));
+  // Predicted keyframe GSD from the camera height over the candidates' ground (GCP heights).
+  double query_scale = 1;
+  if (options_.max_query_oversampling > 0 && input.position && input.position->height_known &&
+      input.camera.K(0, 0) > 0) {
+    double finest = 0, ground = 0;
+    int n = 0;
+    for (const LandmarkTemplate& t : candidates) {
+      if (t.gsd_m > 0 && (finest == 0 || t.gsd_m < finest)) finest = t.gsd_m;
+      for (const Eigen::Vector3d& g : t.gcp_enu) ground += g.z(), ++n;
+    }
+    const double height = input.position->position_in_enu.z() - (n > 0 ? ground / n : 0);
+    const double query_gsd = height / input.camera.K(0, 0);
+    if (finest > 0 && query_gsd > 0) {
+      const double s = options_.max_query_oversampling * query_gsd / finest;
+      if (s < 1) query_scale = std::max(s, 0.1);
+    }
+  }
+  cv::Mat grey = input.image->grey();
+  if (query_scale < 1) {
+    cv::Mat small;
+    cv::resize(grey, small, cv::Size(), query_scale, query_scale, cv::INTER_AREA);
+    // The exact factors of the rounded size (x and y may differ by a fraction of a pixel).
+    grey = small;
+  }
+  const double sx = static_cast<double>(grey.cols) / input.image->grey().cols;
+  const double sy = static_cast<double>(grey.rows) / input.image->grey().rows;
+  GEOLOC_ASSIGN_OR_RETURN(const LandmarkQuery query, MakeLandmarkQuery(grey, options_.recognizer));
+  std::shared_ptr<const LandmarkDescriptorIndex> index;
+  if (candidates.size() > static_cast<size_t>(options_.recognizer.shortlist)) {
+    std::vector<int64_t> ids;
+    for (const LandmarkTemplate& t : candidates) ids.push_back(t.id);
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (ids == index_ids_) index = index_;
+    }
+    if (index == nullptr) {
+      index = std::make_shared<const LandmarkDescriptorIndex>(
+          BuildDescriptorIndex(candidates, options_.recognizer));
+      std::lock_guard<std::mutex> lock(mutex_);
+      index_ids_ = std::move(ids);
+      index_ = index;
+    }
+  }
+  GEOLOC_ASSIGN_OR_RETURN(std::vector<LandmarkMatch> matches,
+                          RecognizeLandmarks(query, candidates, options_.recognizer, index.get()));
+  if (sx != 1 || sy != 1) {  // back to the keyframe's pixels
+    Eigen::Matrix3d up = Eigen::Matrix3d::Identity();
+    up(0, 0) = 1 / sx;
+    up(1, 1) = 1 / sy;
+    for (LandmarkMatch& m : matches) {
+      m.query_from_template = up * m.query_from_template;
+      for (Eigen::Vector2d& q : m.query_px) q = Eigen::Vector2d(q.x() / sx, q.y() / sy);
+      m.inlier_rms_px /= std::sqrt(sx * sy);
+    }
+  }
   std::string reason;
   for (const LandmarkMatch& match : matches) {
     if (!match.recognized()) {

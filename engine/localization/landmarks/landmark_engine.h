@@ -8,6 +8,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <vector>
 
 #include "engine/core/engine.h"
 #include "engine/core/search_region.h"
@@ -25,6 +26,10 @@ struct LandmarkEngineOptions {
   double search_sigma_factor = 3;
   double footprint_radius_m = 300;
   bool global_search = true;  // without a position prior: every template of the map
+  // With a known camera height, a keyframe whose predicted ground sampling is finer than
+  // max_query_oversampling x the finest candidate template's is downsampled to that before
+  // recognition (AKAZE then works at comparable scales, and costs less); <= 0: never.
+  double max_query_oversampling = 2;
   absl::Status Validate() const;
 };
 
@@ -51,6 +56,10 @@ class LandmarkEngine final : public engine::Engine {
   LandmarkEngineOptions options_;
   mutable std::mutex mutex_;
   mutable std::map<int64_t, std::shared_ptr<const LandmarkTemplate>> templates_;
+  // The shortlist vote's index of the last candidate set (ids in candidate order): a flight
+  // over one area, or every keyframe of a global search, reuses it.
+  mutable std::vector<int64_t> index_ids_;
+  mutable std::shared_ptr<const LandmarkDescriptorIndex> index_;
 };
 
 }  // namespace geoloc

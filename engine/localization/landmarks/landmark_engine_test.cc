@@ -85,8 +85,7 @@ TEST_F(LandmarkEngineTest, FixNearTheTruthOverTheLandmark) {
   std::printf("without attitude: %.2f m, sigma_e %.2f m, NEES %.2f\n", e2.norm(),
               std::sqrt(c2(0, 0)), e2.dot(c2.ldlt().solve(e2)));
   EXPECT_LT(e2.norm(), 15.0);
-  // Measured at 450 m up, heading 60 deg (0.9 m/px over the 1 m/px template): 5.8 m with the
-  // attitude prior, sigma 2.25 m (optimistic), against 0.81 m here; not understood yet.
+  // At 450 m up, heading 60 deg: 5.8 m, all of it tilt (PositionErrorIsTheTiltErrorTimesTheAltitude).
   // Templates are decoded once: a second keyframe costs no store read of the template.
   auto again = engine.Localize(input);
   ASSERT_TRUE(again.ok());
@@ -132,6 +131,41 @@ TEST_F(LandmarkEngineTest, GlobalSearchWithoutPriorAndBadInput) {
   EXPECT_FALSE(*prior_only.HasDataNear(input));
   engine::KeyframeInput no_image;
   EXPECT_EQ(engine.Localize(no_image).status().code(), absl::StatusCode::kInvalidArgument);
+}
+
+}  // namespace
+}  // namespace geoloc
+
+namespace geoloc {
+namespace {
+
+// The 450 m / heading 60 deg case (5.8 m with a 1 deg gravity prior): the whole error is the
+// camera's tilt, which PnP gets from the perspective of a flat 240 m landmark seen from 450 m,
+// traded for position at the altitude (0.73 deg x 450 m = 5.7 m); 500 m renders the template
+// pixel for pixel (0.9 vs 1 m/px otherwise), hence its 0.8 m. A 0.1 deg tilt prior removes it.
+TEST_F(LandmarkEngineTest, PositionErrorIsTheTiltErrorTimesTheAltitude) {
+  LandmarkEngine engine(db_.get(), {});
+  const Eigen::Vector2d c = scene_.EnuOfScenePx({1020, 800});
+  const testing::NadirView view = testing::MakeNadirView(scene_, c, 450, 60, 500);
+  for (double tilt_sigma_deg : {1.0, 0.1}) {
+    engine::KeyframeInput input = Input(view, 15);
+    input.attitude->tilt_sigma_deg = tilt_sigma_deg;
+    auto r = engine.Localize(input);
+    ASSERT_TRUE(r.ok()) << r.status();
+    ASSERT_EQ(r->fixes.size(), 1u) << r->reason;
+    const engine::FixCandidate& f = r->fixes.front();
+    const double error = (f.enu_from_cam.translation - view.centre_enu).head<2>().norm();
+    const Eigen::Vector3d z = f.enu_from_cam.rotation.toRotationMatrix().col(2);
+    const double tilt = std::acos(std::min(1.0, z.dot(view.enu_from_cam.col(2))));
+    std::printf("450 m, heading 60, tilt prior %.1f deg: camera error %.2f m, tilt error %.3f deg "
+                "(x 450 m = %.2f m), sigma_e %.2f m\n",
+                tilt_sigma_deg, error, tilt * 180 / M_PI, 450 * std::tan(tilt),
+                std::sqrt(f.covariance(0, 0)));
+    EXPECT_NEAR(error, 450 * std::tan(tilt), 0.5);
+    if (tilt_sigma_deg < 0.5) {
+      EXPECT_LT(error, 1.5);
+    }
+  }
 }
 
 }  // namespace

@@ -4,12 +4,15 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <mutex>
 
 #include <Eigen/Dense>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/features2d.hpp>
+#include <opencv2/flann.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "common/util/status_macros.h"
 #include "engine/localization/ortho_model.h"
@@ -118,6 +121,16 @@ absl::Status LandmarkRecognizerOptions::Validate() const {
   }
   if (shortlist < 1) return absl::InvalidArgumentError("shortlist >= 1");
   if (vote_features < 1) return absl::InvalidArgumentError("vote_features >= 1");
+  if (min_votes < 0) return absl::InvalidArgumentError("min_votes >= 0");
+  if (!(accept_edge_correlation > -1)) {
+    return absl::InvalidArgumentError("accept_edge_correlation > -1");
+  }
+  if (index_min_rows < 1 || index_branching < 2 || index_trees < 1 || index_leaf_size < 1 ||
+      index_checks < 1) {
+    return absl::InvalidArgumentError(
+        "index_min_rows >= 1, index_branching >= 2, index_trees, index_leaf_size and "
+        "index_checks >= 1");
+  }
   return absl::OkStatus();
 }
 
@@ -282,6 +295,11 @@ absl::StatusOr<LandmarkMatch> RecognizeLandmark(const LandmarkQuery& query,
 }
 
 LandmarkDescriptorIndex BuildDescriptorIndex(const std::vector<LandmarkTemplate>& candidates) {
+  return BuildDescriptorIndex(candidates, LandmarkRecognizerOptions());
+}
+
+LandmarkDescriptorIndex BuildDescriptorIndex(const std::vector<LandmarkTemplate>& candidates,
+                                             const LandmarkRecognizerOptions& options) {
   LandmarkDescriptorIndex index;
   std::vector<cv::Mat> rows;
   for (size_t i = 0; i < candidates.size(); ++i) {
@@ -291,10 +309,24 @@ LandmarkDescriptorIndex BuildDescriptorIndex(const std::vector<LandmarkTemplate>
   }
   if (!rows.empty()) cv::vconcat(rows, index.descriptors);
   index.words_per_row = (index.descriptors.cols + 7) / 8;
-  index.words.assign(static_cast<size_t>(index.descriptors.rows) * index.words_per_row, 0);
-  for (int r = 0; r < index.descriptors.rows; ++r) {
-    std::memcpy(&index.words[static_cast<size_t>(r) * index.words_per_row],
-                index.descriptors.ptr<uchar>(r), index.descriptors.cols);
+  // Owned and continuous (cv::Mat copies of the index share it; the LSH tables point into it).
+  index.padded = cv::Mat::zeros(index.descriptors.rows, index.words_per_row * 8, CV_8U);
+  if (index.descriptors.rows > 0) {
+    index.descriptors.copyTo(index.padded.colRange(0, index.descriptors.cols));
+  }
+  index.checks = options.index_checks;
+  if (index.descriptors.rows >= options.index_min_rows && index.descriptors.type() == CV_8U) {
+    // cvflann draws the cluster centres from std::rand(): seeded under one lock, the tree is a
+    // function of the data and the seed.
+    static std::mutex* mutex = new std::mutex;
+    std::lock_guard<std::mutex> lock(*mutex);
+    cvflann::seed_random(options.rng_seed);
+    index.tree = std::make_shared<cv::flann::Index>(
+        index.padded,
+        cv::flann::HierarchicalClusteringIndexParams(options.index_branching,
+                                                     cvflann::FLANN_CENTERS_RANDOM,
+                                                     options.index_trees, options.index_leaf_size),
+        cvflann::FLANN_DIST_HAMMING);
   }
   return index;
 }
@@ -309,13 +341,34 @@ absl::StatusOr<std::vector<LandmarkMatch>> RecognizeLandmarks(
   } else {
     LandmarkDescriptorIndex own;
     if (index == nullptr) {
-      own = BuildDescriptorIndex(candidates);
+      own = BuildDescriptorIndex(candidates, options);
       index = &own;
     }
     std::vector<int> votes(candidates.size(), 0);
     // Ratio test of the strongest keyframe features against every row (popcount Hamming).
     const int wpr = index->words_per_row;
-    if (!query.descriptors.empty() && !index->owner.empty() && wpr > 0 &&
+    if (index->tree != nullptr && !query.descriptors.empty() && query.descriptors.type() == CV_8U &&
+        query.descriptors.cols <= wpr * 8) {
+      const int nq = std::min(query.descriptors.rows, options.vote_features);
+      cv::Mat qpad = cv::Mat::zeros(nq, wpr * 8, CV_8U), knn, dist;
+      query.descriptors.rowRange(0, nq).copyTo(qpad.colRange(0, query.descriptors.cols));
+      try {
+        index->tree->knnSearch(qpad, knn, dist, 2, cv::flann::SearchParams(index->checks));
+      } catch (const cv::Exception& e) {
+        return absl::InternalError(absl::StrCat("landmark vote (tree): ", e.what()));
+      }
+      const double ratio = options.match.ratio;
+      for (int i = 0; i < nq; ++i) {
+        const int b = knn.at<int>(i, 0), s2 = knn.at<int>(i, 1);
+        if (b < 0 || b >= static_cast<int>(index->owner.size())) continue;
+        const double db = dist.type() == CV_32S ? dist.at<int>(i, 0) : dist.at<float>(i, 0);
+        const double ds = dist.type() == CV_32S ? dist.at<int>(i, 1) : dist.at<float>(i, 1);
+        const bool second = s2 >= 0 && s2 < static_cast<int>(index->owner.size());
+        if (second && db < ratio * ds) {
+          ++votes[index->owner[b]];
+        }
+      }
+    } else if (!query.descriptors.empty() && !index->owner.empty() && wpr > 0 &&
         query.descriptors.cols <= wpr * 8 && query.descriptors.type() == CV_8U) {
       const int nq = std::min(query.descriptors.rows, options.vote_features);
       std::vector<uint64_t> qw(wpr);
@@ -327,9 +380,9 @@ absl::StatusOr<std::vector<LandmarkMatch>> RecognizeLandmarks(
         int best = 1 << 30, second = 1 << 30;
         size_t best_row = 0;
         if (__builtin_cpu_supports("popcnt")) {
-          NearestTwoPopcnt(qw.data(), index->words.data(), rows, wpr, &best, &second, &best_row);
+          NearestTwoPopcnt(qw.data(), reinterpret_cast<const uint64_t*>(index->padded.data), rows, wpr, &best, &second, &best_row);
         } else {
-          NearestTwo(qw.data(), index->words.data(), rows, wpr, &best, &second, &best_row);
+          NearestTwo(qw.data(), reinterpret_cast<const uint64_t*>(index->padded.data), rows, wpr, &best, &second, &best_row);
         }
         if (best < ratio * second) ++votes[index->owner[best_row]];
       }
@@ -337,14 +390,16 @@ absl::StatusOr<std::vector<LandmarkMatch>> RecognizeLandmarks(
     std::vector<int> order(candidates.size());
     for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int>(i);
     std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return votes[a] > votes[b]; });
-    for (int i = 0; i < options.shortlist; ++i) {
-      if (votes[order[i]] >= options.min_inliers) chosen.push_back(order[i]);
+    for (int i = 0; i < std::min<int>(options.shortlist, static_cast<int>(order.size())); ++i) {
+      if (votes[order[i]] >= options.min_votes) chosen.push_back(order[i]);
     }
   }
   std::vector<LandmarkMatch> results;
   for (int i : chosen) {
     GEOLOC_ASSIGN_OR_RETURN(LandmarkMatch m, RecognizeLandmark(query, candidates[i], options));
+    const bool sure = m.recognized() && m.edge_correlation >= options.accept_edge_correlation;
     results.push_back(std::move(m));
+    if (sure) break;  // early exit: the rest of the shortlist is not verified
   }
   std::stable_sort(results.begin(), results.end(),
                    [](const LandmarkMatch& a, const LandmarkMatch& b) {

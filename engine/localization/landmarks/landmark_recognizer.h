@@ -6,6 +6,7 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -17,6 +18,10 @@
 #include "common/image/feature_extractor.h"
 #include "common/image/feature_matcher.h"
 #include "engine/localization/landmarks/landmark_template.h"
+
+namespace cv::flann {
+class Index;
+}  // namespace cv::flann
 
 namespace geoloc {
 
@@ -43,7 +48,15 @@ struct LandmarkRecognizerOptions {
   double edge_scale = 0.5;            // edges at this scale of the template (resolution gaps)
   int shortlist = 8;                  // more candidates than this: verify the best by votes
   int vote_features = 2000;           // strongest keyframe features that vote
-
+  int min_votes = 4;                  // shortlisted candidates with fewer votes are skipped
+  // Verification in vote order stops at the first candidate recognized with at least this
+  // edge correlation (> 1: verify every shortlisted candidate).
+  double accept_edge_correlation = 0.5;
+  // The vote's nearest neighbours: exact (popcount brute force) below index_min_rows stacked
+  // template descriptors, from there FLANN's hierarchical clustering tree for binary
+  // descriptors (Hamming; seeded by rng_seed), searched with index_checks leaf visits.
+  int index_min_rows = 4000;
+  int index_branching = 32, index_trees = 4, index_leaf_size = 100, index_checks = 64;
   LandmarkRecognizerOptions();
   absl::Status Validate() const;
 };
@@ -95,18 +108,26 @@ absl::StatusOr<LandmarkMatch> RecognizeLandmark(const LandmarkQuery& query,
                                                 const LandmarkTemplate& landmark,
                                                 const LandmarkRecognizerOptions& options);
 
-// All candidates' descriptors stacked, for the shortlist vote (build once per candidate set).
+// All candidates' descriptors stacked, for the shortlist vote (build once per candidate set and
+// reuse across keyframes: the tree is the expensive part).
 struct LandmarkDescriptorIndex {
   cv::Mat descriptors;
   std::vector<int> owner;        // candidate index of each row
-  std::vector<uint64_t> words;   // the rows zero-padded to 64-bit words (popcount Hamming)
   int words_per_row = 0;
+  cv::Mat padded;  // the rows zero-padded to 64-bit words, CV_8U (popcount Hamming, tree data)
+  std::shared_ptr<cv::flann::Index> tree;  // set when rows >= options.index_min_rows
+  int checks = 64;
 };
+// Default options: the tree from LandmarkRecognizerOptions().index_min_rows rows.
 LandmarkDescriptorIndex BuildDescriptorIndex(const std::vector<LandmarkTemplate>& candidates);
+LandmarkDescriptorIndex BuildDescriptorIndex(const std::vector<LandmarkTemplate>& candidates,
+                                             const LandmarkRecognizerOptions& options);
 
 // Every candidate (or, when there are more than options.shortlist, the shortlist with the most
-// ratio-test votes in one match of the query against `index`, built here when null), best
-// first: recognized before refused, then by edge correlation.
+// ratio-test votes, at least options.min_votes, in one match of the query against `index`,
+// built here when null), verified in that order until one is recognized with
+// options.accept_edge_correlation; the verified ones best first: recognized before refused,
+// then by edge correlation.
 absl::StatusOr<std::vector<LandmarkMatch>> RecognizeLandmarks(
     const LandmarkQuery& query, const std::vector<LandmarkTemplate>& candidates,
     const LandmarkRecognizerOptions& options, const LandmarkDescriptorIndex* index = nullptr);

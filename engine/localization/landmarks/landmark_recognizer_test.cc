@@ -180,6 +180,32 @@ TEST_F(LandmarkRecognizerTest, RefusesLookAlikeDecoys) {
   int recognized = 0;
   for (const LandmarkMatch& m : *all) recognized += m.recognized();
   EXPECT_EQ(recognized, 1);
+  // The same shortlist vote through the FLANN tree (forced for these few rows) and through the
+  // exact brute force: the true template first either way, and the tree is reproducible.
+  LandmarkRecognizerOptions tree = options_;
+  tree.index_min_rows = 1;
+  const LandmarkDescriptorIndex index = BuildDescriptorIndex(candidates, tree);
+  ASSERT_NE(index.tree, nullptr);
+  EXPECT_EQ(index.padded.cols % 8, 0);
+  EXPECT_EQ(index.padded.rows, index.descriptors.rows);
+  auto by_tree = RecognizeLandmarks(*q, candidates, tree, &index);
+  ASSERT_TRUE(by_tree.ok());
+  ASSERT_FALSE(by_tree->empty());
+  EXPECT_TRUE(by_tree->front().recognized());
+  EXPECT_EQ(by_tree->front().landmark_id, 1);
+  const LandmarkDescriptorIndex again = BuildDescriptorIndex(candidates, tree);
+  auto by_tree_again = RecognizeLandmarks(*q, candidates, tree, &again);
+  ASSERT_TRUE(by_tree_again.ok());
+  ASSERT_EQ(by_tree_again->size(), by_tree->size());
+  EXPECT_EQ(by_tree_again->front().query_from_template, by_tree->front().query_from_template);
+  LandmarkRecognizerOptions exact = options_;
+  exact.index_min_rows = 1 << 30;
+  const LandmarkDescriptorIndex brute = BuildDescriptorIndex(candidates, exact);
+  EXPECT_EQ(brute.tree, nullptr);
+  auto by_brute = RecognizeLandmarks(*q, candidates, exact, &brute);
+  ASSERT_TRUE(by_brute.ok());
+  ASSERT_FALSE(by_brute->empty());
+  EXPECT_EQ(by_brute->front().landmark_id, 1);
 }
 
 TEST_F(LandmarkRecognizerTest, OptionsValidate) {
@@ -189,6 +215,12 @@ TEST_F(LandmarkRecognizerTest, OptionsValidate) {
   EXPECT_FALSE(o.Validate().ok());
   o = LandmarkRecognizerOptions();
   o.usac_method = 12345;
+  EXPECT_FALSE(o.Validate().ok());
+  o = LandmarkRecognizerOptions();
+  o.index_branching = 1;
+  EXPECT_FALSE(o.Validate().ok());
+  o = LandmarkRecognizerOptions();
+  o.min_votes = -1;
   EXPECT_FALSE(o.Validate().ok());
   EXPECT_FALSE(MakeLandmarkQuery(cv::Mat(), LandmarkRecognizerOptions()).ok());
 }

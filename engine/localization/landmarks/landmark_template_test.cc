@@ -56,7 +56,15 @@ TEST(LandmarkTemplate, LoadFromStoreByPriorAndRecognize) {
   ASSERT_TRUE(matches.ok());
   ASSERT_TRUE(matches->front().recognized()) << matches->front().reason;
   EXPECT_EQ(matches->front().name, "lm0");
-  EXPECT_FALSE((*matches)[1].recognized());
+  // Verification stops at a sure recognition; without the early exit the other is refused.
+  LandmarkRecognizerOptions every = options;
+  every.accept_edge_correlation = 2;
+  auto all_verified = RecognizeLandmarks(*q, *all, every);
+  ASSERT_TRUE(all_verified.ok());
+  ASSERT_EQ(all_verified->size(), 3u);
+  EXPECT_EQ(all_verified->front().name, "lm0");
+  EXPECT_FALSE((*all_verified)[1].recognized());
+  EXPECT_FALSE((*all_verified)[2].recognized());
   const LandmarkTemplate& chosen = (*all)[0].name == "lm0" ? (*all)[0] : t;
   auto g = GeoreferenceFrame(matches->front(), chosen, view.bgr.size(),
                              LandmarkGeoreferenceOptions());
