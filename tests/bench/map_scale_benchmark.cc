@@ -2,7 +2,7 @@
 // 100,000 tiles. Each map is a real SQLite file (schema, R*Tree footprints) holding a city-size
 // grid of 100 m tiles (100,000 tiles: 31.6 km square), every tile the same small JPEG so the
 // file stays small (~2 KB a tile); they are built once into GEOLOC_BENCH_DIR (default
-// /tmp/geoloc-map-scale) and reused.
+// geoloc-map-scale in the system's temporary directory) and reused.
 //   BM_QueryFootprints/N  the registrar's footprint query: a 600 m box at a random place
 //   BM_TilesCold/N        OrthoTileCache::Tiles over a 300 m box at a random place with a
 //                         64-tile cache (a session moving across the map: mostly misses),
@@ -36,7 +36,8 @@ constexpr int kTilePx = 64;
 
 std::string BenchDir() {
   const char* d = std::getenv("GEOLOC_BENCH_DIR");
-  return d && *d ? d : "/tmp/geoloc-map-scale";
+  if (d && *d) return d;
+  return (std::filesystem::temp_directory_path() / "geoloc-map-scale").string();
 }
 
 int GridSide(int tiles) { return static_cast<int>(std::ceil(std::sqrt(tiles))); }
@@ -168,7 +169,7 @@ void BM_OpenMap(benchmark::State& state) {
     auto db = SqliteDatabase::Open(MapPath(tiles), read_only);
     if (!db.ok()) std::abort();
     auto counts = (*db)->CountReferences();
-    if (!counts.ok() || counts->ortho_tiles != tiles) std::abort();
+    if (!counts.ok() || counts->ortho_tiles != static_cast<uint64_t>(tiles)) std::abort();
   }
 }
 BENCHMARK(BM_OpenMap)->Arg(1000)->Arg(10000)->Arg(100000)->Unit(benchmark::kMillisecond);

@@ -1,5 +1,6 @@
 // Marker frames (see marker_frames.h).
 #include "engine/localization/markers/marker_frames.h"
+#include "engine/localization/markers/sample_median.h"
 
 #include <algorithm>
 #include <cmath>
@@ -16,14 +17,7 @@ Eigen::Matrix3d Skew(const Eigen::Vector3d& v) {
   return m;
 }
 
-double Median(std::vector<double> v) {
-  const size_t mid = v.size() / 2;
-  std::nth_element(v.begin(), v.begin() + mid, v.end());
-  if (v.size() % 2 == 1) return v[mid];
-  const double upper = v[mid];
-  std::nth_element(v.begin(), v.begin() + mid - 1, v.end());
-  return 0.5 * (upper + v[mid - 1]);
-}
+using markers_internal::SampleMedian;
 
 }  // namespace
 
@@ -35,10 +29,10 @@ absl::StatusOr<VoScale> RobustVoScale(const std::vector<double>& ratios) {
   if (valid.empty()) return absl::InvalidArgumentError("no positive finite scale ratio");
   VoScale out;
   out.samples = static_cast<int>(valid.size());
-  out.metres_per_vo_unit = Median(valid);
+  out.metres_per_vo_unit = SampleMedian(valid);
   std::vector<double> dev;
   for (double r : valid) dev.push_back(std::abs(r - out.metres_per_vo_unit));
-  out.sigma = 1.4826 * Median(dev) / std::sqrt(static_cast<double>(valid.size()));
+  out.sigma = 1.4826 * SampleMedian(dev) / std::sqrt(static_cast<double>(valid.size()));
   return out;
 }
 

@@ -1,5 +1,6 @@
 // Metric VO path correction (see vo_path_correction.h).
 #include "engine/localization/markers/vo_path_correction.h"
+#include "engine/localization/markers/sample_median.h"
 
 #include <algorithm>
 #include <cmath>
@@ -21,14 +22,7 @@ Eigen::Quaterniond FromRotationVector(const Eigen::Vector3d& w) {
   return Eigen::Quaterniond(Eigen::AngleAxisd(a, w / a));
 }
 
-double Median(std::vector<double> v) {
-  const size_t mid = v.size() / 2;
-  std::nth_element(v.begin(), v.begin() + mid, v.end());
-  if (v.size() % 2 == 1) return v[mid];
-  const double upper = v[mid];
-  std::nth_element(v.begin(), v.begin() + mid - 1, v.end());
-  return 0.5 * (upper + v[mid - 1]);
-}
+using markers_internal::SampleMedian;
 
 // Piecewise-linear interpolation over sorted knots (x, value), constant beyond the ends.
 template <typename T>
@@ -139,7 +133,7 @@ absl::StatusOr<VoPathCorrection> CorrectVoPath(const std::vector<Rigid3d>& vo_fr
     for (const auto& [k, v] : samples) {
       if (std::abs(k - samples[i].first) <= options.scale_half_window) near.push_back(v);
     }
-    scale_knots.emplace_back(samples[i].first, Median(near));
+    scale_knots.emplace_back(samples[i].first, SampleMedian(near));
   }
   // Tilt knots (rotation vectors); none: no tilt correction.
   std::vector<std::pair<double, Eigen::Vector3d>> tilt_knots;
