@@ -13,3 +13,4 @@ geoloc_add_test(NAME server/session SRCS session_test.cc
 geoloc_add_test(NAME server/engine_adapter SRCS engine_adapter_test.cc LINK_LIBS geoloc::server)
 geoloc_add_test(NAME server/session_attitude SRCS session_attitude_test.cc
   LINK_LIBS geoloc::server geoloc::testing opencv_core opencv_imgcodecs LABELS slow)
+geoloc_add_test(NAME server/admission SRCS admission_test.cc LINK_LIBS geoloc::server)

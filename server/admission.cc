@@ -1,9 +1,11 @@
 // LiveSessions, PeerCounter, StreamWatchdog.
 #include "server/admission.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 
 namespace geoloc {
 
@@ -20,6 +22,12 @@ absl::Status AdmissionOptions::Validate() const {
   if (!(max_queue_wait_ms >= 0 && std::isfinite(max_queue_wait_ms))) {
     return bad("admission.max_queue_wait_ms must be >= 0 (0: never degrade)");
   }
+  if (!(pose_deadline_ms >= 0 && std::isfinite(pose_deadline_ms))) {
+    return bad("admission.pose_deadline_ms must be >= 0 (0: off)");
+  }
+  if (ingest_threads < 1 || ingest_threads > 64) {
+    return bad("admission.ingest_threads must be in [1, 64]");
+  }
   if (!(resume_ttl_s > 0 && std::isfinite(resume_ttl_s))) {
     return bad("admission.resume_ttl_s must be > 0");
   }
@@ -34,6 +42,42 @@ absl::Status AdmissionOptions::Validate() const {
     return bad("admission.keepalive_timeout_s must be in [1, 600]");
   }
   return absl::OkStatus();
+}
+
+double CaptureClock::Due(double timestamp_s, double received_s) {
+  if (!anchored_ || timestamp_s < last_timestamp_s_) {
+    offset_s_ = received_s - timestamp_s;
+    anchored_ = true;
+  }
+  last_timestamp_s_ = timestamp_s;
+  return offset_s_ + timestamp_s;
+}
+
+std::string TurnBudget::DegradeReason(const AdmissionOptions& options, double queue_wait_ms,
+                                      double lateness_ms) const {
+  if (options.max_queue_wait_ms > 0 && queue_wait_ms > options.max_queue_wait_ms) {
+    return absl::StrFormat("this keyframe waited %.0f ms for a worker", queue_wait_ms);
+  }
+  if (options.pose_deadline_ms <= 0) return "";
+  const double expected_ms = ExpectedMs();
+  const double max_lateness_ms =
+      std::max(options.pose_deadline_ms - expected_ms, options.pose_deadline_ms / 2);
+  if (lateness_ms <= max_lateness_ms) return "";
+  return absl::StrFormat(
+      "this keyframe is %.0f ms behind its capture clock and the engines take about %.0f ms: "
+      "past admission.pose_deadline_ms %.0f",
+      lateness_ms, expected_ms, options.pose_deadline_ms);
+}
+
+void TurnBudget::AddEngineTurn(double took_ms) {
+  if (!known_) {
+    mean_ms_ = took_ms;
+    known_ = true;
+    return;
+  }
+  constexpr double kAlpha = 0.2;
+  mean_ms_ += kAlpha * (took_ms - mean_ms_);
+  dev_ms_ += kAlpha * (std::abs(took_ms - mean_ms_) - dev_ms_);
 }
 
 bool LiveSessions::TryClaim(int64_t session_id, std::chrono::milliseconds wait) {

@@ -28,6 +28,15 @@ struct AdmissionOptions {
   // degraded (the engines are skipped), so latency stays bounded when the fleet is larger than
   // the server; 0 = never degrade.
   double max_queue_wait_ms = 1000;
+  // Real-time drones: a keyframe is answered fusion-only (degraded) when the time since it was
+  // due on the session's capture clock (the first keyframe's arrival plus the timestamp
+  // difference), plus what this session's engine turns take (mean + 2 mean deviations), passes
+  // this, so answers keep near the deadline however large the fleet. A recording replayed
+  // faster than real time is never late by this measure. 0 = off.
+  double pose_deadline_ms = 800;
+  // Threads that validate, persist and acknowledge keyframes ahead of the engines' turns, so a
+  // keyframe is acked within milliseconds even while the workers are saturated.
+  int ingest_threads = 2;
   double resume_ttl_s = 24 * 3600;     // a resume token expires this long after its last keyframe
   int max_concurrent_streams = 100;    // HTTP/2 SETTINGS_MAX_CONCURRENT_STREAMS per connection
   double keepalive_time_s = 30;        // server pings an idle connection this often
@@ -38,6 +47,44 @@ struct AdmissionOptions {
   double malloc_trim_interval_s = 10;
 
   absl::Status Validate() const;
+};
+
+// A session's capture clock: the steady-clock time a keyframe was due, from its timestamp and
+// the clock's anchor (the first keyframe's arrival minus its timestamp; re-anchored when
+// timestamps go backwards, as after a VO restart). Lateness = now - due: a real-time drone the
+// server cannot keep up with falls ever later; a recording replayed faster than real time is
+// always early (negative).
+class CaptureClock {
+ public:
+  // The steady-clock second at which the keyframe with `timestamp_s`, which arrived at
+  // `received_s`, was due. Call in arrival order.
+  double Due(double timestamp_s, double received_s);
+
+ private:
+  bool anchored_ = false;
+  double offset_s_ = 0, last_timestamp_s_ = 0;
+};
+
+// Whether one session's engine turn fits its pose deadline: learns the session's turn time
+// (exponential means of the time and of its absolute deviation, from turns that ran the
+// engines) and says whether a turn that starts `lateness_ms` late must skip the engines.
+class TurnBudget {
+ public:
+  // The reason the turn must be degraded (answered fusion-only), or "" when it may run the
+  // engines. Degraded when it waited more than options.max_queue_wait_ms behind other sessions,
+  // or when lateness + expected turn time passes options.pose_deadline_ms. A turn that alone
+  // takes more than half the deadline (a slow engine on an idle server) still runs until the
+  // lateness itself passes half the deadline, so a slow engine is never locked out.
+  std::string DegradeReason(const AdmissionOptions& options, double queue_wait_ms,
+                            double lateness_ms) const;
+  // Records a turn that ran the engines.
+  void AddEngineTurn(double took_ms);
+  // Mean + 2 mean deviations of the turns so far; 0 before the first.
+  double ExpectedMs() const { return known_ ? mean_ms_ + 2 * dev_ms_ : 0; }
+
+ private:
+  bool known_ = false;
+  double mean_ms_ = 0, dev_ms_ = 0;
 };
 
 // Session ids (store ids) that a live stream writes. A resume of a live session is refused

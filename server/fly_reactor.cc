@@ -38,6 +38,8 @@ FlyReactor::FlyReactor(grpc::CallbackServerContext* context, const MapContext* m
       created_(std::chrono::steady_clock::now()),
       // Unbounded: this session bounds its own backlog (reads pause at max_inflight_keyframes),
       // so a flood of unary calls filling the pool queue cannot refuse its keyframes.
+      ingest_queue_(SerialQueue::Create(
+          serving->ingest_pool != nullptr ? serving->ingest_pool : pool, /*bounded=*/false)),
       queue_(SerialQueue::Create(pool, /*bounded=*/false)),
       session_(std::make_unique<Session>(
           map, SessionOptions{.allow_store_images = options.store_images,
@@ -139,7 +141,7 @@ void FlyReactor::OnReadDone(bool ok) {
         return;
       }
       started_ = true;
-      SubmitLocked([this, start = std::move(*message.mutable_start())] {
+      SubmitLocked(ingest_queue_.get(), [this, start = std::move(*message.mutable_start())] {
         std::vector<v1::FlightUpdate> out;
         auto accepted = session_->Start(start);
         if (!accepted.ok()) {
@@ -157,38 +159,34 @@ void FlyReactor::OnReadDone(bool ok) {
                                 "the first message of a Fly stream must be SessionStart"));
         return;
       }
-      SubmitLocked([this, keyframe = std::move(*message.mutable_keyframe()),
-                    queued_at = std::chrono::steady_clock::now()] {
-        if (!session_->started()) return std::vector<v1::FlightUpdate>{};  // start failed
-        // The wait for this turn: since the keyframe reached the head of its own session's
-        // queue (queued, and the session's previous task done), so a client that streams a
-        // recording flat out waits behind its own backlog without being called overloaded;
-        // what counts is waiting for the other sessions' turns.
-        KeyframeTurn turn;
-        turn.queue_wait_ms = MillisecondsSince(std::max(queued_at, last_task_end_));
-        turn.degrade = options_.admission.max_queue_wait_ms > 0 &&
-                       turn.queue_wait_ms > options_.admission.max_queue_wait_ms;
-        turn.send_ack_now = [this](v1::FlightUpdate ack) {
-          absl::MutexLock lock(&mutex_);
-          EnqueueLocked(std::move(ack));
-        };
-        return session_->ProcessKeyframe(keyframe, turn);
-      });
+      SubmitLocked(ingest_queue_.get(),
+                   [this,
+                    keyframe = std::make_shared<const v1::Keyframe>(
+                        std::move(*message.mutable_keyframe())),
+                    received_at = std::chrono::steady_clock::now()] {
+                     IngestKeyframe(keyframe, received_at);
+                     return std::vector<v1::FlightUpdate>{};
+                   });
       break;
     case v1::FlightMessage::kEnd:
       end_received_ = true;
       finish_requested_ = true;
       final_status_ = grpc::Status::OK;
-      SubmitLocked([this] {
-        // One last full optimization so the tail of the flight after the last scheduled solve
-        // is smoothed too; its corrections go out before the stream finishes.
-        std::vector<v1::FlightUpdate> updates;
-        if (session_->started()) updates = session_->Optimize();
-        if (absl::Status s = session_->End(); !s.ok()) {
-          absl::MutexLock inner(&mutex_);
-          final_status_ = ToGrpcStatus(s);
-        }
-        return updates;
+      // Through stage 1, so that it follows every keyframe read before it on stage 2 too.
+      SubmitLocked(ingest_queue_.get(), [this] {
+        absl::MutexLock lock(&mutex_);
+        SubmitLocked(queue_.get(), [this] {
+          // One last full optimization so the tail of the flight after the last scheduled
+          // solve is smoothed too; its corrections go out before the stream finishes.
+          std::vector<v1::FlightUpdate> updates;
+          if (session_->started()) updates = session_->Optimize();
+          if (absl::Status s = session_->End(); !s.ok()) {
+            absl::MutexLock inner(&mutex_);
+            final_status_ = ToGrpcStatus(s);
+          }
+          return updates;
+        });
+        return std::vector<v1::FlightUpdate>{};
       });
       MaybeFinishLocked();
       return;
@@ -200,12 +198,51 @@ void FlyReactor::OnReadDone(bool ok) {
   ResumeReadingLocked();
 }
 
-void FlyReactor::SubmitLocked(std::function<std::vector<v1::FlightUpdate>()> work) {
+void FlyReactor::IngestKeyframe(std::shared_ptr<const v1::Keyframe> keyframe,
+                                std::chrono::steady_clock::time_point received_at) {
+  if (!session_->started()) return;  // the start failed; the stream is finishing
+  Session::IngestResult ingest = session_->IngestKeyframe(*keyframe);
+  const double due_s =
+      ingest.stored
+          ? capture_clock_.Due(keyframe->timestamp_s(),
+                               std::chrono::duration<double>(received_at.time_since_epoch()).count())
+          : 0;
+  absl::MutexLock lock(&mutex_);
+  for (v1::FlightUpdate& update : ingest.updates) EnqueueLocked(std::move(update));
+  if (!ingest.stored) return;
+  SubmitLocked(queue_.get(), [this, keyframe = std::move(keyframe), due_s,
+                              queued_at = std::chrono::steady_clock::now()] {
+    return AnswerKeyframe(*keyframe, due_s, queued_at);
+  });
+}
+
+std::vector<v1::FlightUpdate> FlyReactor::AnswerKeyframe(
+    const v1::Keyframe& keyframe, double due_s, std::chrono::steady_clock::time_point queued_at) {
+  const auto begin = std::chrono::steady_clock::now();
+  // The wait for this turn: since the keyframe reached the head of its own session's queue
+  // (queued, and the session's previous turn done), so a client that streams a recording flat
+  // out waits behind its own backlog without being called overloaded; what counts is waiting
+  // for the other sessions' turns.
+  KeyframeTurn turn;
+  turn.queue_wait_ms = MillisecondsSince(std::max(queued_at, last_task_end_));
+  // Lateness against the capture clock: how long after it was due this turn starts.
+  const double lateness_ms =
+      (std::chrono::duration<double>(begin.time_since_epoch()).count() - due_s) * 1000;
+  turn.degrade_reason = turn_budget_.DegradeReason(options_.admission, turn.queue_wait_ms,
+                                                   lateness_ms);
+  turn.degrade = !turn.degrade_reason.empty();
+  std::vector<v1::FlightUpdate> updates = session_->AnswerKeyframe(keyframe, turn);
+  if (!turn.degrade) turn_budget_.AddEngineTurn(MillisecondsSince(begin));
+  last_task_end_ = std::chrono::steady_clock::now();
+  return updates;
+}
+
+void FlyReactor::SubmitLocked(SerialQueue* queue,
+                              std::function<std::vector<v1::FlightUpdate>()> work) {
   ++inflight_;
   auto self = shared_from_this();
-  const bool queued = queue_->Submit([self, work = std::move(work)] {
+  const bool queued = queue->Submit([self, work = std::move(work)] {
     std::vector<v1::FlightUpdate> updates = work();
-    self->last_task_end_ = std::chrono::steady_clock::now();
     absl::MutexLock lock(&self->mutex_);
     --self->inflight_;
     for (auto& update : updates) self->EnqueueLocked(std::move(update));

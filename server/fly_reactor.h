@@ -7,9 +7,15 @@
 // Admission: a stream is refused (RESOURCE_EXHAUSTED, trailing metadata retry-after-ms) beyond
 // max_sessions or admission.max_streams_per_peer; the watchdog closes it (DEADLINE_EXCEEDED)
 // when it sends no SessionStart within admission.start_timeout_s or nothing for
-// admission.idle_timeout_s. Sessions take turns on the pool one keyframe at a time (fair
-// SerialQueue); a keyframe that waited longer than admission.max_queue_wait_ms for its turn is
-// answered fusion-only and marked degraded.
+// admission.idle_timeout_s.
+//
+// Two stages per keyframe: stage 1 (validate, persist, ack) runs on the ingest pool
+// (ServingState::ingest_pool), so an ack follows the store's commit within milliseconds however
+// busy the workers are; stage 2 (fusion, engines, pose) runs on the worker pool, where sessions
+// take turns one keyframe at a time (fair SerialQueue). A keyframe is answered fusion-only and
+// marked degraded when it waited longer than admission.max_queue_wait_ms for its turn behind
+// other sessions, or when its lateness against the session's capture clock plus the session's
+// expected engine time passes admission.pose_deadline_ms.
 #pragma once
 
 #include <grpcpp/grpcpp.h>
@@ -24,6 +30,7 @@
 #include "absl/synchronization/mutex.h"
 #include "common/util/thread_pool.h"
 #include "geoloc/v1/localization.grpc.pb.h"
+#include "server/admission.h"
 #include "server/server_options.h"
 #include "server/serving_state.h"
 #include "server/session.h"
@@ -51,8 +58,15 @@ class FlyReactor : public grpc::ServerBidiReactor<v1::FlightMessage, v1::FlightU
   // Refuses the stream: RESOURCE_EXHAUSTED with a retry-after-ms hint.
   void RefuseLocked(const std::string& why) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
   void Begin() ABSL_LOCKS_EXCLUDED(mutex_);
-  void SubmitLocked(std::function<std::vector<v1::FlightUpdate>()> work)
+  // Runs `work` on `queue` and sends the updates it returns.
+  void SubmitLocked(SerialQueue* queue, std::function<std::vector<v1::FlightUpdate>()> work)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
+  // Stage 1 of a keyframe (on ingest_queue_): persists and acks it, then queues stage 2.
+  void IngestKeyframe(std::shared_ptr<const v1::Keyframe> keyframe,
+                      std::chrono::steady_clock::time_point received_at);
+  // Stage 2 (on queue_): the turn's degrade decision, then Session::AnswerKeyframe.
+  std::vector<v1::FlightUpdate> AnswerKeyframe(const v1::Keyframe& keyframe, double due_s,
+                                               std::chrono::steady_clock::time_point queued_at);
   void EnqueueLocked(v1::FlightUpdate update) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
   void FailLocked(const grpc::Status& status) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
   void ResumeReadingLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
@@ -70,10 +84,14 @@ class FlyReactor : public grpc::ServerBidiReactor<v1::FlightMessage, v1::FlightU
   bool counted_ ABSL_GUARDED_BY(mutex_) = false;
   Identity identity_ ABSL_GUARDED_BY(mutex_);  // who opened the stream (auth), set in Begin
   const std::chrono::steady_clock::time_point created_;
-  std::shared_ptr<SerialQueue> queue_;
-  // When this session's previous queued task finished; touched only by its queue's tasks,
-  // which run one at a time.
+  std::shared_ptr<SerialQueue> ingest_queue_;  // SessionStart and stage 1 of each keyframe
+  std::shared_ptr<SerialQueue> queue_;         // stage 2 of each keyframe, SessionEnd
+  // Touched only by ingest_queue_'s tasks, which run one at a time.
+  CaptureClock capture_clock_;
+  // Touched only by queue_'s tasks, which run one at a time: when the previous one finished,
+  // and the session's engine turn time.
   std::chrono::steady_clock::time_point last_task_end_;
+  TurnBudget turn_budget_;
   // Touched by tasks on queue_ (one at a time) and by the optimization task, whose Session calls
   // are thread-safe; the reactor reads its started()/ids only while no task runs for it.
   std::unique_ptr<Session> session_;

@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <chrono>
 #include <iterator>
+#include <limits>
 #include <fstream>
 
 #include "absl/strings/str_cat.h"
@@ -102,8 +103,13 @@ absl::Status GeolocServer::Start() {
         "serve ", options_.listen));
   }
   pool_ = std::make_unique<ThreadPool>(options_.worker_threads, options_.max_queued_tasks);
+  // Stage 1 is bounded by each session's backlog (reads pause at max_inflight_keyframes), so its
+  // queue needs no bound of its own.
+  ingest_pool_ = std::make_unique<ThreadPool>(options_.admission.ingest_threads,
+                                              std::numeric_limits<size_t>::max());
   serving_ = std::make_unique<ServingState>();
   serving_->auth = std::move(auth);
+  serving_->ingest_pool = ingest_pool_.get();
   localization_ =
       std::make_unique<LocalizationService>(map_.get(), pool_.get(), options_, serving_.get());
   map_service_ =
@@ -231,6 +237,18 @@ void GeolocServer::Shutdown() {
                 std::chrono::milliseconds(static_cast<int64_t>(options_.shutdown_deadline_s * 1000));
     server_->Shutdown(deadline_);  // waits for streams, cancels what is left at the deadline
     LOG(INFO) << "shutdown: streams closed; finishing queued work";
+  }
+  if (ingest_pool_) {
+    // Keyframes read but not yet stored: stored and acked within the deadline, else dropped
+    // unacknowledged (the clients resend them after resuming).
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
+        deadline_ - std::chrono::system_clock::now());
+    if (!ingest_pool_->WaitIdleFor(std::max(left, std::chrono::milliseconds(500)))) {
+      const size_t dropped = ingest_pool_->ShutdownNow();
+      LOG(WARNING) << "shutdown: deadline reached; " << dropped
+                   << " keyframes not stored, dropped unacknowledged (clients resend them)";
+    }
+    ingest_pool_->Shutdown();
   }
   if (pool_) {
     // Work already queued (keyframes read but not processed) gets what is left of the deadline

@@ -40,6 +40,7 @@ class GeolocServer {
   std::unique_ptr<Database> db_;
   std::unique_ptr<MapContext> map_;
   std::unique_ptr<ThreadPool> pool_;
+  std::unique_ptr<ThreadPool> ingest_pool_;  // keyframe validate + store + ack (stage 1)
   std::unique_ptr<ServingState> serving_;
   std::unique_ptr<LocalizationService> localization_;
   std::unique_ptr<MapServiceImpl> map_service_;

@@ -291,6 +291,12 @@ std::vector<ServerOption> BuildOptionList() {
   GEOLOC_OPTION(r, admission.max_queue_wait_ms,
                 "A keyframe that waited longer for its turn is answered fusion-only, marked "
                 "degraded (engines skipped); 0 = never");
+  GEOLOC_OPTION(r, admission.pose_deadline_ms,
+                "A real-time keyframe whose lateness against its capture clock plus the "
+                "session's expected engine time passes this is answered fusion-only, marked "
+                "degraded; 0 = off");
+  GEOLOC_OPTION(r, admission.ingest_threads,
+                "Threads that validate, persist and ack keyframes ahead of the engines' turns");
   GEOLOC_OPTION(r, admission.resume_ttl_s,
                 "A resume token expires this long after its session's last keyframe, seconds");
   GEOLOC_OPTION(r, admission.max_concurrent_streams,
@@ -478,6 +484,9 @@ std::vector<ServerOption> BuildOptionList() {
   GEOLOC_OPTION(r, ortho.max_tiles, "Nearest tiles kept per registration");
   GEOLOC_OPTION(r, ortho.max_reference_features, "Map features kept per registration");
   GEOLOC_OPTION(r, ortho.cache_tiles, "Decoded tiles kept in the LRU cache");
+  GEOLOC_OPTION(r, ortho.cache_mib,
+                "And at most this many MiB of decoded tiles, least recently used evicted first "
+                "(0: no byte cap)");
   GEOLOC_OPTION(r, ortho.flat_ground_up_m, "Ground height without DEM and without AGL (ENU up)");
   GEOLOC_OPTION(r, ortho.min_reprojection_sigma_px, "Floor of the covariance's pixel sigma");
   GEOLOC_OPTION(r, ortho.ortho_georeference_sigma_m,

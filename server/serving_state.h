@@ -10,6 +10,10 @@
 #include "server/server_stats.h"
 
 namespace geoloc {
+class ThreadPool;
+}  // namespace geoloc
+
+namespace geoloc {
 
 struct ServingState {
   ServerMetrics metrics;
@@ -18,6 +22,9 @@ struct ServingState {
   StreamWatchdog watchdog{std::chrono::milliseconds(250)};
   std::atomic<int> active_sessions{0};
   Authenticator auth;  // set once at start-up, read-only while serving
+  // Where Fly streams validate, persist and ack keyframes ahead of the engines' turns (stage 1
+  // of Session); null: both stages on the worker pool, one after the other.
+  ThreadPool* ingest_pool = nullptr;
 };
 
 }  // namespace geoloc

@@ -187,37 +187,57 @@ absl::StatusOr<v1::SessionAccepted> Session::Start(const v1::SessionStart& start
 
 std::vector<v1::FlightUpdate> Session::ProcessKeyframe(const v1::Keyframe& keyframe,
                                                        const KeyframeTurn& turn) {
+  IngestResult ingest = IngestKeyframe(keyframe);
   std::vector<v1::FlightUpdate> updates;
+  for (v1::FlightUpdate& update : ingest.updates) {
+    if (update.has_ack() && turn.send_ack_now) {
+      turn.send_ack_now(std::move(update));
+    } else {
+      updates.push_back(std::move(update));
+    }
+  }
+  if (!ingest.stored) return updates;
+  std::vector<v1::FlightUpdate> answer = AnswerKeyframe(keyframe, turn);
+  for (v1::FlightUpdate& update : answer) updates.push_back(std::move(update));
+  return updates;
+}
+
+Session::IngestResult Session::IngestKeyframe(const v1::Keyframe& keyframe) {
+  IngestResult result;
   const auto begin = std::chrono::steady_clock::now();
   ServerMetrics* metrics = options_.serving != nullptr ? &options_.serving->metrics : nullptr;
-  if (metrics != nullptr) metrics->Record("queue_wait", turn.queue_wait_ms);
   if (absl::Status s = ValidateKeyframe(keyframe, camera_, record_.last_seq, options_.limits);
       !s.ok()) {
     if (metrics != nullptr) ++metrics->keyframes_rejected;
-    updates.push_back(ErrorUpdate(keyframe.seq(), s));
-    return updates;
+    result.updates.push_back(ErrorUpdate(keyframe.seq(), s));
+    return result;
   }
   Record("validate", begin);
   const auto store_begin = std::chrono::steady_clock::now();
   const absl::Status stored =
       map_->db->AppendKeyframe(ToRecord(record_.id, keyframe, store_images_));
   Record("store", store_begin);
-  v1::FlightUpdate ack;
+  v1::FlightUpdate& ack = result.updates.emplace_back();
   ack.mutable_ack()->set_seq(keyframe.seq());
   ack.mutable_ack()->set_persisted(stored.ok());
-  if (turn.send_ack_now) {
-    turn.send_ack_now(std::move(ack));
-  } else {
-    updates.push_back(std::move(ack));
-  }
   if (!stored.ok()) {
     // Not persisted: the client keeps the keyframe and may resend it with the same seq.
-    updates.push_back(ErrorUpdate(keyframe.seq(),
-                                  absl::UnavailableError(absl::StrCat(
-                                      "keyframe not persisted: ", stored.message()))));
-    return updates;
+    result.updates.push_back(ErrorUpdate(keyframe.seq(),
+                                         absl::UnavailableError(absl::StrCat(
+                                             "keyframe not persisted: ", stored.message()))));
+    return result;
   }
   record_.last_seq = keyframe.seq();
+  result.stored = true;
+  return result;
+}
+
+std::vector<v1::FlightUpdate> Session::AnswerKeyframe(const v1::Keyframe& keyframe,
+                                                      const KeyframeTurn& turn) {
+  std::vector<v1::FlightUpdate> updates;
+  const auto begin = std::chrono::steady_clock::now();
+  ServerMetrics* metrics = options_.serving != nullptr ? &options_.serving->metrics : nullptr;
+  if (metrics != nullptr) metrics->Record("queue_wait", turn.queue_wait_ms);
   v1::FlightUpdate pose;
   *pose.mutable_pose() = EstimatePose(keyframe, turn);
   if (metrics != nullptr) {
@@ -254,10 +274,12 @@ v1::KeyframePose Session::EstimatePose(const v1::Keyframe& keyframe, const Keyfr
   if (turn.degrade) {
     // Overloaded: answer from VO + the fixes so far, now, rather than late with a fix. The
     // keyframe is stored, so the next full optimization still uses it.
-    note = absl::StrFormat(
-        "server overloaded (this keyframe waited %.0f ms for a worker): map engines skipped, "
-        "fusion-only answer",
-        turn.queue_wait_ms);
+    note = absl::StrCat(
+        "server overloaded (",
+        turn.degrade_reason.empty()
+            ? absl::StrFormat("this keyframe waited %.0f ms for a worker", turn.queue_wait_ms)
+            : turn.degrade_reason,
+        "): map engines skipped, fusion-only answer");
   } else {
     const auto engines_begin = std::chrono::steady_clock::now();
     std::vector<engine::MarkerSighting> markers;

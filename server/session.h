@@ -1,6 +1,6 @@
 // One drone's session, independent of gRPC: validates and persists keyframes in order and
-// produces the updates to stream back. The Fly reactor runs every call of one Session on one
-// SerialQueue, so methods are never called concurrently for the same Session.
+// produces the updates to stream back. The Fly reactor runs Start and IngestKeyframe on one
+// SerialQueue and AnswerKeyframe / End on another (see IngestKeyframe for what may overlap).
 #pragma once
 
 #include <chrono>
@@ -45,6 +45,7 @@ struct SessionOptions {
 struct KeyframeTurn {
   double queue_wait_ms = 0;
   bool degrade = false;
+  std::string degrade_reason;  // why degrade is set (the answer's reason), e.g. its lateness
   // When set, the KeyframeAck is handed here as soon as the store committed the keyframe
   // (before the engines run), instead of being returned with the pose: a client learns that
   // its keyframe is safe in milliseconds even when the answer takes a second.
@@ -67,8 +68,26 @@ class Session {
   // Validates, persists and answers one keyframe. Returns the updates to send, in order:
   // KeyframeAck (persisted = true only after the store committed it) then KeyframePose; or a
   // single Error when the keyframe is rejected (nothing persisted, session continues).
+  // IngestKeyframe then AnswerKeyframe.
   std::vector<v1::FlightUpdate> ProcessKeyframe(const v1::Keyframe& keyframe,
                                                 const KeyframeTurn& turn = {});
+
+  // The two stages of ProcessKeyframe, which the Fly reactor runs on separate queues so that a
+  // keyframe is acknowledged within milliseconds of arriving, ahead of the engines' turns.
+  // Stage 1 validates and persists: `updates` is the KeyframeAck (and an Error when not
+  // persisted), or a single Error for a rejected keyframe; `stored` when the store committed
+  // it, and then AnswerKeyframe must follow for it, in seq order. Stage 1 of one keyframe may
+  // run while stage 2 of an earlier one runs on another thread (they share no mutable state:
+  // stage 1 owns last_seq), but never two stage-1 or two stage-2 calls at once.
+  struct IngestResult {
+    std::vector<v1::FlightUpdate> updates;
+    bool stored = false;
+  };
+  IngestResult IngestKeyframe(const v1::Keyframe& keyframe);
+  // Stage 2: fusion, the engines (unless turn.degrade), the pose logged; returns the
+  // KeyframePose and any ObjectUpdates.
+  std::vector<v1::FlightUpdate> AnswerKeyframe(const v1::Keyframe& keyframe,
+                                               const KeyframeTurn& turn = {});
 
   // Marks the session ended in the store.
   absl::Status End();

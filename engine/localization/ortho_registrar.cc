@@ -53,6 +53,7 @@ OrthoRegistrar::OrthoRegistrar(ReferenceStore* store, const LocalFrame& frame,
         c.tile_features.affine_tilts = 0;
         c.root_sift = options.root_sift;
         c.capacity_tiles = options.cache_tiles;
+        c.capacity_bytes = static_cast<size_t>(options.cache_mib) << 20;
         return c;
       }()),
       rendered_(&cache_, [&] {

@@ -108,6 +108,9 @@ absl::Status OrthoRegistrarOptions::Validate() const {
   if (max_tiles < 1 || max_reference_features < 1 || cache_tiles < 0) {
     return absl::InvalidArgumentError("max_tiles / max_reference_features >= 1, cache >= 0");
   }
+  if (cache_mib < 0 || cache_mib > (1 << 20)) {
+    return absl::InvalidArgumentError("cache_mib must be in [0, 1048576] (0: no byte cap)");
+  }
   if (!std::isfinite(flat_ground_up_m)) return absl::InvalidArgumentError("flat_ground_up_m");
   return absl::OkStatus();
 }

@@ -119,6 +119,7 @@ struct OrthoRegistrarOptions {
   int max_tiles = 64;  // nearest tiles kept per registration
   int max_reference_features = 60000;
   int cache_tiles = 128;                   // decoded tiles (image + features) kept in the LRU cache
+  int cache_mib = 1024;                    // and at most this many MiB of them (0: no byte cap)
   double flat_ground_up_m = 0;             // ground height without DEM and without prior AGL
   double min_reprojection_sigma_px = 0.5;  // floor of the covariance's pixel sigma
   // Map error in the position covariance (added per horizontal axis, in quadrature): the

@@ -122,8 +122,14 @@ absl::StatusOr<std::vector<std::shared_ptr<const OrthoTileData>>> OrthoTileCache
       if (options_.capacity_tiles > 0 && tiles_.find(f.id) == tiles_.end()) {
         lru_.push_front(f.id);
         tiles_[f.id] = {tile, lru_.begin()};
-        while (static_cast<int>(tiles_.size()) > options_.capacity_tiles) {
-          tiles_.erase(lru_.back());
+        bytes_ += tile->bytes();
+        // The newest tile stays even when it alone passes the byte cap (the query holds it).
+        while (tiles_.size() > 1 &&
+               (static_cast<int>(tiles_.size()) > options_.capacity_tiles ||
+                (options_.capacity_bytes > 0 && bytes_ > options_.capacity_bytes))) {
+          auto oldest = tiles_.find(lru_.back());
+          bytes_ -= oldest->second.first->bytes();
+          tiles_.erase(oldest);
           lru_.pop_back();
         }
       }
@@ -165,6 +171,16 @@ uint64_t OrthoTileCache::hits() const {
 uint64_t OrthoTileCache::misses() const {
   std::lock_guard<std::mutex> lock(mutex_);
   return misses_;
+}
+
+size_t OrthoTileCache::cached_tiles() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return tiles_.size();
+}
+
+size_t OrthoTileCache::cached_bytes() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return bytes_;
 }
 
 }  // namespace geoloc

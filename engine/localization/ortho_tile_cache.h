@@ -41,6 +41,9 @@ struct OrthoTileCacheOptions {
   FeatureOptions tile_features;  // detector key for stored features; extraction fallback
   bool root_sift = true;
   int capacity_tiles = 128;  // 0 = no caching
+  // And at most this many bytes of decoded tiles (OrthoTileData::bytes): the least recently
+  // used go first, so server memory stays bounded whatever the tiles' size. 0 = no byte cap.
+  size_t capacity_bytes = size_t{1} << 30;
 };
 
 class OrthoTileCache {
@@ -57,6 +60,8 @@ class OrthoTileCache {
 
   uint64_t hits() const;
   uint64_t misses() const;
+  size_t cached_tiles() const;
+  size_t cached_bytes() const;  // sum of the cached tiles' bytes()
 
  private:
   absl::StatusOr<std::shared_ptr<const OrthoTileData>> LoadTile(int64_t id) const;
@@ -71,6 +76,7 @@ class OrthoTileCache {
       tiles_;
   mutable std::unordered_map<int64_t, std::shared_ptr<const DemRaster>> dems_;
   mutable uint64_t hits_ = 0, misses_ = 0;
+  mutable size_t bytes_ = 0;  // of the tiles in tiles_
 };
 
 }  // namespace geoloc

@@ -2,6 +2,7 @@
 // cells' own renders, and levels quantise the GSD within 9 %.
 #include "engine/localization/rendered_reference_cache.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "db/sqlite_database.h"
@@ -24,6 +25,43 @@ class RenderedReferenceCacheTest : public ::testing::Test {
   std::unique_ptr<OrthoTileCache> tiles_;
   RenderedReferenceCacheOptions options_;
 };
+
+// The tile cache's byte cap: the least recently used tiles go first, the bytes held stay under
+// the cap, and an evicted tile is a miss (loaded again, identical) when asked for again.
+TEST_F(RenderedReferenceCacheTest, TileCacheKeepsUnderItsByteCap) {
+  const EnuBox all{-1000, -1000, 1000, 1000};
+  auto every = tiles_->Tiles(all, Eigen::Vector2d::Zero(), 1000);
+  ASSERT_TRUE(every.ok()) << every.status();
+  ASSERT_GE(every->size(), 3u) << "the scene needs several tiles for this test";
+  size_t largest = 0;
+  for (const auto& t : *every) largest = std::max(largest, t->bytes());
+  EXPECT_EQ(tiles_->cached_tiles(), every->size());  // 1 GiB default: all kept
+
+  OrthoTileCacheOptions capped;
+  capped.capacity_bytes = 2 * largest + 1;  // room for two tiles at least
+  OrthoTileCache cache(db_.get(), scene_.frame(), capped);
+  for (const auto& t : *every) {
+    // One tile per query, each near its own centre.
+    const EnuBox box{t->centre.x() - 1, t->centre.y() - 1, t->centre.x() + 1, t->centre.y() + 1};
+    auto got = cache.Tiles(box, t->centre, 1);
+    ASSERT_TRUE(got.ok()) << got.status();
+    ASSERT_EQ(got->size(), 1u);
+    EXPECT_LE(cache.cached_bytes(), capped.capacity_bytes);
+  }
+  EXPECT_EQ(cache.misses(), every->size());
+  EXPECT_LT(cache.cached_tiles(), every->size());  // some were evicted
+  EXPECT_GE(cache.cached_tiles(), 2u);             // two of the largest fit
+  // The first tile was evicted long ago: asking again loads it again, the same tile.
+  const auto& first = every->front();
+  const EnuBox box{first->centre.x() - 1, first->centre.y() - 1, first->centre.x() + 1,
+                   first->centre.y() + 1};
+  auto again = cache.Tiles(box, first->centre, 1);
+  ASSERT_TRUE(again.ok());
+  EXPECT_EQ(cache.misses(), every->size() + 1);
+  EXPECT_EQ((*again)[0]->id, first->id);
+  EXPECT_EQ(cv::norm((*again)[0]->descriptors, first->descriptors, cv::NORM_INF), 0);
+  EXPECT_LE(cache.cached_bytes(), capped.capacity_bytes);
+}
 
 TEST_F(RenderedReferenceCacheTest, LevelsQuantiseWithinNinePercent) {
   for (double g = 0.01; g < 10; g *= 1.07) {

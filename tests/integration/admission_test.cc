@@ -49,6 +49,7 @@ class OpenStream {
         std::lock_guard<std::mutex> lock(mutex_);
         updates_.push_back(update);
         if (update.has_ack()) acked_at_[update.ack().seq()] = Clock::now();
+        if (update.has_pose()) posed_at_[update.pose().seq()] = Clock::now();
         cv_.notify_all();
       }
       std::lock_guard<std::mutex> lock(mutex_);
@@ -89,9 +90,18 @@ class OpenStream {
     return cv_.wait_for(lock, timeout, [&] { return done_ || acked_at_.count(seq) > 0; }) &&
            acked_at_.count(seq) > 0;
   }
+  bool WaitPose(uint64_t seq, std::chrono::milliseconds timeout) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    return cv_.wait_for(lock, timeout, [&] { return done_ || posed_at_.count(seq) > 0; }) &&
+           posed_at_.count(seq) > 0;
+  }
   size_t AckCount() {
     std::lock_guard<std::mutex> lock(mutex_);
     return acked_at_.size();
+  }
+  size_t PoseCount() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return posed_at_.size();
   }
   bool Persisted(uint64_t seq) {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -118,6 +128,7 @@ class OpenStream {
   std::condition_variable cv_;
   std::vector<v1::FlightUpdate> updates_;
   std::map<uint64_t, Clock::time_point> acked_at_;
+  std::map<uint64_t, Clock::time_point> posed_at_;
   bool done_ = false;
   bool finished_ = false;
   grpc::Status status_;
@@ -247,17 +258,18 @@ TEST(Admission, BusySessionsTakeTurns) {
   constexpr int kRounds = 20;
   size_t worst_greedy_turns = 0;
   for (uint64_t seq = 1; seq <= kRounds; ++seq) {
-    const size_t greedy_before = greedy.AckCount();
+    const size_t greedy_before = greedy.PoseCount();
     ASSERT_TRUE(honest.Write(Wrap(TestKeyframe(seq))));
     ASSERT_TRUE(honest.WaitAck(seq, std::chrono::seconds(20))) << "honest seq " << seq;
-    worst_greedy_turns = std::max(worst_greedy_turns, greedy.AckCount() - greedy_before);
+    ASSERT_TRUE(honest.WaitPose(seq, std::chrono::seconds(20))) << "honest seq " << seq;
+    worst_greedy_turns = std::max(worst_greedy_turns, greedy.PoseCount() - greedy_before);
   }
   stop = true;
-  const size_t greedy_total = greedy.AckCount();
-  std::cout << "greedy keyframes acked while one honest keyframe waited: worst "
-            << worst_greedy_turns << " (greedy acked " << greedy_total << " in all)\n";
-  // One turn per session with one worker; 4 allows for acks of turns already under way and
-  // for ack delivery lagging the processing order.
+  const size_t greedy_total = greedy.PoseCount();
+  std::cout << "greedy keyframes answered while one honest keyframe waited: worst "
+            << worst_greedy_turns << " (greedy answered " << greedy_total << " in all)\n";
+  // One turn (answer) per session with one worker; 4 allows for turns already under way and
+  // for delivery lagging the processing order.
   EXPECT_LE(worst_greedy_turns, 4u);
   EXPECT_GT(greedy_total, static_cast<size_t>(kRounds));  // the greedy one was served too
   greedy.Finish();

@@ -1,0 +1,88 @@
+// The pose-deadline parts of admission: the capture clock and the per-session turn budget.
+#include "server/admission.h"
+
+#include <gtest/gtest.h>
+
+namespace geoloc {
+namespace {
+
+TEST(CaptureClock, RealTimeKeyframesAreDueOnArrivalAndLateOnesShowTheirDelay) {
+  CaptureClock clock;
+  // Timestamps on the client's clock (100 s epoch), arrivals on the server's (5,000 s).
+  EXPECT_DOUBLE_EQ(clock.Due(100.0, 5000.0), 5000.0);
+  EXPECT_DOUBLE_EQ(clock.Due(101.0, 5001.0), 5001.0);   // on time: due when it arrived
+  // Arrives 0.7 s late (the server held the stream): still due at 5,002, so lateness shows.
+  EXPECT_DOUBLE_EQ(clock.Due(102.0, 5002.7), 5002.0);
+}
+
+TEST(CaptureClock, ReplayFasterThanRealTimeIsNeverLateAndBackwardTimestampsReAnchor) {
+  CaptureClock clock;
+  clock.Due(0.0, 10.0);
+  // Ten 1-s keyframes sent within 0.1 s: each is due in the future (lateness negative).
+  for (int k = 1; k <= 10; ++k) {
+    const double received = 10.0 + 0.01 * k;
+    EXPECT_GT(clock.Due(k, received), received + 0.9 * k);
+  }
+  // A VO restart sends timestamps back to 0: the clock re-anchors on that keyframe.
+  EXPECT_DOUBLE_EQ(clock.Due(0.0, 30.0), 30.0);
+  EXPECT_DOUBLE_EQ(clock.Due(1.0, 31.0), 31.0);
+}
+
+TEST(TurnBudget, DegradesWhenLatenessPlusExpectedTurnPassesTheDeadline) {
+  AdmissionOptions options;
+  options.pose_deadline_ms = 800;
+  options.max_queue_wait_ms = 0;  // the lateness rule alone
+  TurnBudget budget;
+  EXPECT_EQ(budget.ExpectedMs(), 0);
+  EXPECT_TRUE(budget.DegradeReason(options, 0, 790).empty());   // nothing learnt yet
+  EXPECT_FALSE(budget.DegradeReason(options, 0, 810).empty());
+  for (int i = 0; i < 50; ++i) budget.AddEngineTurn(200);      // a steady 200 ms turn
+  EXPECT_NEAR(budget.ExpectedMs(), 200, 1e-6);
+  EXPECT_TRUE(budget.DegradeReason(options, 0, 590).empty());   // 590 + 200 <= 800
+  const std::string reason = budget.DegradeReason(options, 0, 610);
+  EXPECT_NE(reason.find("610 ms behind its capture clock"), std::string::npos) << reason;
+  EXPECT_NE(reason.find("admission.pose_deadline_ms 800"), std::string::npos) << reason;
+  // Jittery turns widen the margin: mean 200 with a 100 ms mean deviation -> about 400.
+  TurnBudget jittery;
+  for (int i = 0; i < 200; ++i) jittery.AddEngineTurn(i % 2 == 0 ? 100 : 300);
+  EXPECT_GT(jittery.ExpectedMs(), 330);
+  EXPECT_LT(jittery.ExpectedMs(), 450);
+  EXPECT_FALSE(jittery.DegradeReason(options, 0, 500).empty());
+  EXPECT_TRUE(budget.DegradeReason(options, 0, 500).empty());
+}
+
+TEST(TurnBudget, ASlowEngineOnAnIdleServerStillRunsAndZeroTurnsTheRuleOff) {
+  AdmissionOptions options;
+  options.pose_deadline_ms = 800;
+  options.max_queue_wait_ms = 0;
+  TurnBudget slow;
+  for (int i = 0; i < 20; ++i) slow.AddEngineTurn(1500);  // alone past the deadline
+  EXPECT_TRUE(slow.DegradeReason(options, 0, 30).empty());   // on time: runs
+  EXPECT_TRUE(slow.DegradeReason(options, 0, 400).empty());  // half the deadline late: runs
+  EXPECT_FALSE(slow.DegradeReason(options, 0, 401).empty());
+  options.pose_deadline_ms = 0;
+  EXPECT_TRUE(slow.DegradeReason(options, 0, 1e6).empty());
+}
+
+TEST(TurnBudget, WaitingBehindOtherSessionsDegradesWhateverTheClock) {
+  AdmissionOptions options;
+  options.pose_deadline_ms = 0;
+  options.max_queue_wait_ms = 1000;
+  TurnBudget budget;
+  EXPECT_TRUE(budget.DegradeReason(options, 999, -5000).empty());
+  const std::string reason = budget.DegradeReason(options, 1200, -5000);
+  EXPECT_NE(reason.find("waited 1200 ms for a worker"), std::string::npos) << reason;
+}
+
+TEST(AdmissionOptions, RefusesBadDeadlineAndIngestThreads) {
+  AdmissionOptions options;
+  EXPECT_TRUE(options.Validate().ok());
+  options.pose_deadline_ms = -1;
+  EXPECT_FALSE(options.Validate().ok());
+  options.pose_deadline_ms = 800;
+  options.ingest_threads = 0;
+  EXPECT_FALSE(options.Validate().ok());
+}
+
+}  // namespace
+}  // namespace geoloc
