@@ -180,10 +180,16 @@ RayHit Scene::CastRay(const Eigen::Vector3d& o, const Eigen::Vector3d& d, double
           : t_start + ((grid_min_ + (cy + (sy > 0)) * cell_m_) - oy) / d.y();
       const double dtx = std::abs(d.x()) < 1e-12 ? inf : cell_m_ / std::abs(d.x());
       const double dty = std::abs(d.y()) < 1e-12 ? inf : cell_m_ / std::abs(d.y());
+      // A rising ray above the tallest box cannot hit one any more (sky rays of street-level
+      // views used to walk the whole grid).
+      const double t_above = d.z() > 1e-12 ? (max_top_ - o.z()) / d.z() : 1e30;
+      double t_enter = t_start;
       while (true) {
+        if (t_enter > t_above) break;
         const Cell& cell = cells_[static_cast<size_t>(cy) * grid_n_ + cx];
         const double t_exit_cell = std::min(std::min(tmx, tmy), hit.t);
-        const double z_low = o.z() + d.z() * (d.z() < 0 ? t_exit_cell : t_start);
+        // The ray's lowest point in this cell: where it leaves (falling) or enters (rising).
+        const double z_low = o.z() + d.z() * (d.z() < 0 ? t_exit_cell : t_enter);
         for (int pass = z_low > cell.max_z ? 2 : 0; pass < 2; ++pass) {
           const std::vector<int>& ids = pass == 0 ? cell.statics : cell.dynamics;
           const std::vector<SceneBox>& boxes = pass == 0 ? statics_ : vehicles_;
@@ -203,6 +209,7 @@ RayHit Scene::CastRay(const Eigen::Vector3d& o, const Eigen::Vector3d& d, double
         }
         const double t_exit = std::min(tmx, tmy);
         if (hit.t <= t_exit) break;
+        t_enter = t_exit;
         if (tmx < tmy) { cx += sx; tmx += dtx; } else { cy += sy; tmy += dty; }
         if (cx < 0 || cy < 0 || cx >= grid_n_ || cy >= grid_n_) break;
       }

@@ -2,11 +2,14 @@
 #include "tests/sim/world_writer.h"
 
 #include <algorithm>
+#include <chrono>
+#include <cstdio>
 #include <cmath>
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <thread>
+#include <vector>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
@@ -239,7 +242,9 @@ absl::Status WriteStreetView(const World& w, const fs::path& dir, const WorldWri
   Renderer renderer(cam, ro);
   Rng rng(w.options.seed * 31 + 7);
   std::string csv = "name,latitude_deg,longitude_deg,height_m,qw,qx,qy,qz,fx,fy,cx,cy,width,height\n";
-  int count = 0;
+  // The views' poses first (the random draws in their fixed order), then the renders, with a
+  // progress line: a 1.5 km world has about 1,100 views.
+  std::vector<Rigid3d> views;
   const double spacing = w.options.streetview_spacing_m;
   for (int axis = 0; axis < 2; ++axis) {
     for (const Road& road : axis == 0 ? w.roads_x : w.roads_y) {
@@ -254,18 +259,30 @@ absl::Status WriteStreetView(const World& w, const fs::path& dir, const WorldWri
         if (!w.InWorld(p, -10)) continue;
         const Eigen::Vector2d heading = w.FromCity(sign * along);
         const double yaw = YawOfDirection(heading) + jitter;
-        Rigid3d enu_from_cam;
+        Rigid3d& enu_from_cam = views.emplace_back();
         enu_from_cam.rotation = Eigen::Quaterniond(EnuFromBody(0, 0, yaw) * BodyFromCam(DegToRad(3)));
         enu_from_cam.translation = Eigen::Vector3d(p.x(), p.y(), w.terrain.Height(p.x(), p.y()) + 2.5);
-        cv::Mat img = renderer.Render(scene, enu_from_cam);
-        const std::string name = absl::StrFormat("sv_%06d.jpg", ++count);
-        cv::imwrite((dir / "streetview" / name).string(), img, {cv::IMWRITE_JPEG_QUALITY, o.jpeg_quality});
-        const GeodeticPoint g = w.frame.ToGeodetic(enu_from_cam.translation);
-        const Eigen::Quaterniond& q = enu_from_cam.rotation;
-        absl::StrAppendFormat(&csv, "%s,%.9f,%.9f,%.3f,%.9f,%.9f,%.9f,%.9f,%.4f,%.4f,%.4f,%.4f,%d,%d\n",
-                              name, g.latitude_deg, g.longitude_deg, g.height_m, q.w(), q.x(), q.y(),
-                              q.z(), cam.fx, cam.fy, cam.cx, cam.cy, cam.width, cam.height);
       }
+    }
+  }
+  const auto begin = std::chrono::steady_clock::now();
+  auto last_report = begin;
+  for (size_t i = 0; i < views.size(); ++i) {
+    const Rigid3d& enu_from_cam = views[i];
+    cv::Mat img = renderer.Render(scene, enu_from_cam);
+    const std::string name = absl::StrFormat("sv_%06d.jpg", i + 1);
+    cv::imwrite((dir / "streetview" / name).string(), img, {cv::IMWRITE_JPEG_QUALITY, o.jpeg_quality});
+    const GeodeticPoint g = w.frame.ToGeodetic(enu_from_cam.translation);
+    const Eigen::Quaterniond& q = enu_from_cam.rotation;
+    absl::StrAppendFormat(&csv, "%s,%.9f,%.9f,%.3f,%.9f,%.9f,%.9f,%.9f,%.4f,%.4f,%.4f,%.4f,%d,%d\n",
+                          name, g.latitude_deg, g.longitude_deg, g.height_m, q.w(), q.x(), q.y(),
+                          q.z(), cam.fx, cam.fy, cam.cx, cam.cy, cam.width, cam.height);
+    const auto now = std::chrono::steady_clock::now();
+    if (o.progress && (now - last_report > std::chrono::seconds(5) || i + 1 == views.size())) {
+      last_report = now;
+      const double elapsed = std::chrono::duration<double>(now - begin).count();
+      std::fprintf(stderr, "street views: %zu / %zu rendered, %.0f s, about %.0f s left\n", i + 1,
+                   views.size(), elapsed, elapsed / (i + 1) * (views.size() - i - 1));
     }
   }
   return WriteText(dir / "streetview.csv", csv);

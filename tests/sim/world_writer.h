@@ -19,6 +19,7 @@ struct WorldWriteOptions {
   int streetview_width = 640, streetview_height = 480;
   int jpeg_quality = 92;
   int supersample = 2;
+  bool progress = true;  // a progress line on stderr every 5 s while street views render
 };
 
 absl::Status WriteWorld(const World& world, const std::string& dir,
