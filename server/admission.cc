@@ -80,6 +80,20 @@ void TurnBudget::AddEngineTurn(double took_ms) {
   dev_ms_ += kAlpha * (std::abs(took_ms - mean_ms_) - dev_ms_);
 }
 
+bool LogThrottle::Allow(uint64_t* suppressed) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  const auto now = std::chrono::steady_clock::now();
+  if (logged_ && now - last_ < period_) {
+    ++suppressed_;
+    return false;
+  }
+  *suppressed = suppressed_;
+  suppressed_ = 0;
+  last_ = now;
+  logged_ = true;
+  return true;
+}
+
 bool LiveSessions::TryClaim(int64_t session_id, std::chrono::milliseconds wait) {
   std::unique_lock<std::mutex> lock(mutex_);
   released_.wait_for(lock, wait, [&] { return live_.count(session_id) == 0; });

@@ -87,6 +87,22 @@ class TurnBudget {
   double mean_ms_ = 0, dev_ms_ = 0;
 };
 
+// At most one log line per period for a class of events that a flood repeats (a refused call
+// per request wrote 48 MB of log in 50 s): Allow() says whether to log now and how many were
+// suppressed since the last line.
+class LogThrottle {
+ public:
+  explicit LogThrottle(std::chrono::milliseconds period) : period_(period) {}
+  bool Allow(uint64_t* suppressed);
+
+ private:
+  const std::chrono::milliseconds period_;
+  std::mutex mutex_;
+  std::chrono::steady_clock::time_point last_{};
+  bool logged_ = false;
+  uint64_t suppressed_ = 0;
+};
+
 // Session ids (store ids) that a live stream writes. A resume of a live session is refused
 // until its stream is gone: one session, one writer.
 class LiveSessions {

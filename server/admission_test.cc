@@ -3,6 +3,9 @@
 
 #include <gtest/gtest.h>
 
+#include <chrono>
+#include <thread>
+
 namespace geoloc {
 namespace {
 
@@ -72,6 +75,17 @@ TEST(TurnBudget, WaitingBehindOtherSessionsDegradesWhateverTheClock) {
   EXPECT_TRUE(budget.DegradeReason(options, 999, -5000).empty());
   const std::string reason = budget.DegradeReason(options, 1200, -5000);
   EXPECT_NE(reason.find("waited 1200 ms for a worker"), std::string::npos) << reason;
+}
+
+TEST(LogThrottle, OneLinePerPeriodWithTheCountSuppressed) {
+  LogThrottle throttle(std::chrono::milliseconds(200));
+  uint64_t suppressed = 99;
+  EXPECT_TRUE(throttle.Allow(&suppressed));
+  EXPECT_EQ(suppressed, 0u);
+  for (int i = 0; i < 5; ++i) EXPECT_FALSE(throttle.Allow(&suppressed));
+  std::this_thread::sleep_for(std::chrono::milliseconds(250));
+  EXPECT_TRUE(throttle.Allow(&suppressed));
+  EXPECT_EQ(suppressed, 5u);
 }
 
 TEST(AdmissionOptions, RefusesBadDeadlineAndIngestThreads) {

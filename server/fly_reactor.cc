@@ -52,7 +52,11 @@ FlyReactor::FlyReactor(grpc::CallbackServerContext* context, const MapContext* m
 
 void FlyReactor::RefuseLocked(const std::string& why) {
   ++serving_->metrics.streams_refused;
-  LOG(WARNING) << "refused a Fly stream from " << peer_ << ": " << why << " (RESOURCE_EXHAUSTED)";
+  if (uint64_t more = 0; serving_->stream_refusal_log.Allow(&more)) {
+    LOG(WARNING) << "refused a Fly stream from " << peer_ << ": " << why << " (RESOURCE_EXHAUSTED)"
+                 << (more > 0 ? absl::StrCat("; ", more, " more refused in the last period")
+                              : std::string());
+  }
   context_->AddTrailingMetadata("retry-after-ms", kRetryAfterStreamMs);
   FailLocked(grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
                           absl::StrCat(why, "; retry after ", kRetryAfterStreamMs, " ms")));

@@ -110,6 +110,10 @@ absl::Status GeolocServer::Start() {
   serving_ = std::make_unique<ServingState>();
   serving_->auth = std::move(auth);
   serving_->ingest_pool = ingest_pool_.get();
+  const size_t lanes = std::max<size_t>(1, pool_->num_threads() - 1);
+  for (size_t i = 0; i < lanes; ++i) {
+    serving_->unary_lanes.push_back(SerialQueue::Create(pool_.get(), /*bounded=*/false));
+  }
   localization_ =
       std::make_unique<LocalizationService>(map_.get(), pool_.get(), options_, serving_.get());
   map_service_ =

@@ -32,8 +32,12 @@ grpc::ServerUnaryReactor* RunUnary(grpc::CallbackServerContext* context, ThreadP
   const int limit = options.admission.max_unary_inflight;
   auto refuse = [&](const std::string& why) {
     ++serving->metrics.unary_refused;
-    LOG(WARNING) << "refused a unary request from " << context->peer() << ": " << why
-                 << " (RESOURCE_EXHAUSTED)";
+    if (uint64_t more = 0; serving->unary_refusal_log.Allow(&more)) {
+      LOG(WARNING) << "refused a unary request from " << context->peer() << ": " << why
+                   << " (RESOURCE_EXHAUSTED)"
+                   << (more > 0 ? absl::StrCat("; ", more, " more refused in the last period")
+                                : std::string());
+    }
     context->AddTrailingMetadata("retry-after-ms", "1000");
     reactor->Finish(grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
                                  absl::StrCat(why, "; retry after 1000 ms")));
@@ -44,12 +48,20 @@ grpc::ServerUnaryReactor* RunUnary(grpc::CallbackServerContext* context, ThreadP
     return reactor;
   }
   const auto queued_at = std::chrono::steady_clock::now();
-  if (!pool->TrySubmit([reactor, serving, stage, queued_at, work = std::move(work)]() mutable {
-        const absl::Status status = work();
-        serving->metrics.Record(stage, MillisecondsSince(queued_at));
-        serving->metrics.unary_inflight.fetch_sub(1);
-        reactor->Finish(ToGrpcStatus(status));
-      })) {
+  auto task = [reactor, serving, stage, queued_at, work = std::move(work)]() mutable {
+    const absl::Status status = work();
+    serving->metrics.Record(stage, MillisecondsSince(queued_at));
+    serving->metrics.unary_inflight.fetch_sub(1);
+    reactor->Finish(ToGrpcStatus(status));
+  };
+  // On a unary lane (bounded by the budget above), so unary work takes fair turns with the
+  // sessions; straight onto the pool where no lanes exist.
+  const std::vector<std::shared_ptr<SerialQueue>>& lanes = serving->unary_lanes;
+  const bool queued =
+      lanes.empty() ? pool->TrySubmit(std::move(task))
+                    : lanes[serving->next_unary_lane.fetch_add(1) % lanes.size()]->Submit(
+                          std::move(task));
+  if (!queued) {
     serving->metrics.unary_inflight.fetch_sub(1);
     refuse("server work queue is full");
   }

@@ -1,6 +1,8 @@
 // ThreadPool and SerialQueue implementation.
 #include "common/util/thread_pool.h"
 
+#include <algorithm>
+#include <chrono>
 #include <utility>
 
 namespace geoloc {
@@ -14,24 +16,27 @@ ThreadPool::ThreadPool(size_t num_threads, size_t max_queued)
 
 ThreadPool::~ThreadPool() { Shutdown(); }
 
-bool ThreadPool::Submit(std::function<void()> task) {
+bool ThreadPool::SubmitAt(double key, std::function<void()> task, bool bounded) {
   {
     std::lock_guard<std::mutex> lock(mutex_);
-    if (stopping_) return false;
-    tasks_.push_back(std::move(task));
+    if (stopping_ || (bounded && tasks_.size() >= max_queued_)) return false;
+    tasks_.emplace(std::make_pair(key, next_seq_++), std::move(task));
   }
   cv_.notify_one();
   return true;
 }
 
+double ThreadPool::virtual_now() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return virtual_now_;
+}
+
+bool ThreadPool::Submit(std::function<void()> task) {
+  return SubmitAt(virtual_now(), std::move(task), /*bounded=*/false);
+}
+
 bool ThreadPool::TrySubmit(std::function<void()> task) {
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    if (stopping_ || tasks_.size() >= max_queued_) return false;
-    tasks_.push_back(std::move(task));
-  }
-  cv_.notify_one();
-  return true;
+  return SubmitAt(virtual_now(), std::move(task), /*bounded=*/true);
 }
 
 void ThreadPool::WaitIdle() {
@@ -58,7 +63,7 @@ bool ThreadPool::WaitIdleFor(std::chrono::milliseconds timeout) {
 }
 
 size_t ThreadPool::ShutdownNow() {
-  std::deque<std::function<void()>> dropped;
+  std::map<std::pair<double, uint64_t>, std::function<void()>> dropped;
   {
     std::lock_guard<std::mutex> lock(mutex_);
     stopping_ = true;
@@ -84,8 +89,10 @@ void ThreadPool::WorkerLoop() {
       std::unique_lock<std::mutex> lock(mutex_);
       cv_.wait(lock, [this] { return stopping_ || !tasks_.empty(); });
       if (tasks_.empty()) return;  // stopping and drained
-      task = std::move(tasks_.front());
-      tasks_.pop_front();
+      auto first = tasks_.begin();
+      virtual_now_ = std::max(virtual_now_, first->first.first);
+      task = std::move(first->second);
+      tasks_.erase(first);
       ++running_;
     }
     task();
@@ -104,9 +111,10 @@ std::shared_ptr<SerialQueue> SerialQueue::Create(ThreadPool* pool, bool bounded)
 bool SerialQueue::Submit(std::function<void()> task) {
   std::lock_guard<std::mutex> lock(mutex_);
   if (!active_) {
+    // Busy again: start at the pool's virtual time, so idle time earns no credit.
+    used_s_ = std::max(used_s_, pool_->virtual_now());
     auto self = shared_from_this();
-    auto turn = [self] { self->RunOne(); };
-    if (!(bounded_ ? pool_->TrySubmit(turn) : pool_->Submit(turn))) return false;
+    if (!pool_->SubmitAt(used_s_, [self] { self->RunOne(); }, bounded_)) return false;
     active_ = true;
   }
   tasks_.push_back(std::move(task));
@@ -125,16 +133,20 @@ void SerialQueue::RunOne() {
     task = std::move(tasks_.front());  // active_ implies a task is waiting
     tasks_.pop_front();
   }
+  const auto begin = std::chrono::steady_clock::now();
   task();
+  const double took_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - begin).count();
   std::lock_guard<std::mutex> lock(mutex_);
+  used_s_ += took_s;
   if (tasks_.empty()) {
     active_ = false;
     return;
   }
-  // The next turn goes to the back of the pool queue. Submit, not TrySubmit: these tasks were
+  // The next turn waits behind the turns of queues that used less. Unbounded: these tasks were
   // admitted already. It fails only when the pool is stopping (ShutdownNow), which drops them.
   auto self = shared_from_this();
-  if (!pool_->Submit([self] { self->RunOne(); })) active_ = false;
+  if (!pool_->SubmitAt(used_s_, [self] { self->RunOne(); }, /*bounded=*/false)) active_ = false;
 }
 
 }  // namespace geoloc

@@ -2,16 +2,23 @@
 // (decode, registration, fusion, persistence) here, never on gRPC reactor threads; a session's
 // keyframes go through one SerialQueue so they are processed in order.
 //
-// Fairness: a SerialQueue runs ONE task per turn and then goes to the back of the pool's queue
-// if it has more, so busy queues take turns (round-robin) instead of one holding a worker while
-// it stays non-empty (with 2 workers, 2 flat-out sessions used to starve 48 others).
+// Fairness: a SerialQueue runs ONE task per turn and then queues its next turn, so busy queues
+// take turns instead of one holding a worker while it stays non-empty (with 2 workers, 2
+// flat-out sessions used to starve 48 others). Turns are ordered by how much worker time each
+// queue has used (start-time fair queuing): the waiting turn of the queue with the least used
+// time runs first, and a queue that becomes busy again starts at the pool's current virtual time
+// (no credit hoarded while idle). A 1 Hz drone that uses a few per cent of a worker therefore
+// goes ahead of flat-out sessions instead of waiting a whole round behind them. Plain tasks
+// (Submit / TrySubmit) are queued at the current virtual time, ahead of queues that used more.
 #pragma once
 
 #include <chrono>
 #include <condition_variable>
 #include <cstddef>
+#include <cstdint>
 #include <deque>
 #include <functional>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <thread>
@@ -46,12 +53,21 @@ class ThreadPool {
   size_t num_threads() const { return workers_.size(); }
   size_t queued() const;
 
+  // For SerialQueue: queues `task` at virtual time `key` (smaller runs first, ties in
+  // submission order); `bounded` refuses beyond max_queued as TrySubmit does.
+  bool SubmitAt(double key, std::function<void()> task, bool bounded);
+  // The key of the latest task started (non-decreasing): where a newly busy queue starts.
+  double virtual_now() const;
+
  private:
   void WorkerLoop();
   mutable std::mutex mutex_;
   std::condition_variable cv_;
   std::condition_variable idle_cv_;
-  std::deque<std::function<void()>> tasks_;
+  // (virtual time, submission number) -> task.
+  std::map<std::pair<double, uint64_t>, std::function<void()>> tasks_;
+  uint64_t next_seq_ = 0;
+  double virtual_now_ = 0;
   std::vector<std::thread> workers_;
   size_t max_queued_;
   size_t running_ = 0;
@@ -74,13 +90,14 @@ class SerialQueue : public std::enable_shared_from_this<SerialQueue> {
 
  private:
   SerialQueue(ThreadPool* pool, bool bounded) : pool_(pool), bounded_(bounded) {}
-  // Runs one task, then queues the next turn (behind other queues' turns) if more are waiting.
+  // Runs one task, adds its run time to used_s_, then queues the next turn if more are waiting.
   void RunOne();
   ThreadPool* pool_;
   const bool bounded_;
   mutable std::mutex mutex_;
   std::deque<std::function<void()>> tasks_;
   bool active_ = false;  // a turn is queued or running
+  double used_s_ = 0;    // virtual time: worker seconds used, floored at activation
 };
 
 }  // namespace geoloc

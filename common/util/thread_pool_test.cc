@@ -6,6 +6,7 @@
 #include <atomic>
 #include <chrono>
 #include <algorithm>
+#include <functional>
 #include <future>
 #include <mutex>
 #include <thread>
@@ -84,6 +85,60 @@ TEST(SerialQueue, BusyQueuesTakeTurns) {
   ASSERT_EQ(order.size(), 201u);
   const auto at = std::find(order.begin(), order.end(), 'L') - order.begin();
   EXPECT_LE(at, 1) << "the late queue waited for " << at << " tasks of the busy one";
+}
+
+// Turns go by worker time used: with one worker, 5 flat-out queues whose tasks take 20 ms each
+// and a light queue that submits one 1 ms task every 30 ms: each light task waits at most for
+// the turn already running (not a whole round of 5), and the flat-out queues share the rest
+// evenly.
+TEST(SerialQueue, TheQueueThatUsedLeastGoesFirst) {
+  ThreadPool pool(1, 10000);
+  constexpr int kHeavy = 5;
+  std::vector<std::shared_ptr<SerialQueue>> heavy;
+  std::vector<std::atomic<int>> heavy_runs(kHeavy);
+  std::atomic<bool> stop{false};
+  std::function<void(int)> feed = [&](int q) {
+    heavy[q]->Submit([&, q] {
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      ++heavy_runs[q];
+      if (!stop.load()) feed(q);  // always one more queued: flat out
+    });
+  };
+  for (int q = 0; q < kHeavy; ++q) heavy.push_back(SerialQueue::Create(&pool, false));
+  for (int q = 0; q < kHeavy; ++q) feed(q);
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));  // the heavy ones are running
+  auto light = SerialQueue::Create(&pool, false);
+  std::vector<double> waits_ms;
+  std::mutex mutex;
+  for (int i = 0; i < 20; ++i) {
+    const auto submitted = std::chrono::steady_clock::now();
+    std::promise<void> done;
+    auto finished = done.get_future();
+    light->Submit([&, submitted] {
+      const double waited = std::chrono::duration<double, std::milli>(
+                                std::chrono::steady_clock::now() - submitted).count();
+      {
+        std::lock_guard<std::mutex> lock(mutex);
+        waits_ms.push_back(waited);
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      done.set_value();
+    });
+    finished.wait();
+    std::this_thread::sleep_for(std::chrono::milliseconds(30));
+  }
+  stop = true;
+  pool.WaitIdle();
+  std::sort(waits_ms.begin(), waits_ms.end());
+  // Round-robin would make it wait behind up to 5 heavy turns (100 ms); fair queuing behind the
+  // one running (20 ms). 60 ms leaves room for a loaded machine.
+  EXPECT_LT(waits_ms[waits_ms.size() - 2], 60) << "second-worst wait of the light queue";
+  int fewest = heavy_runs[0], most = heavy_runs[0];
+  for (const auto& r : heavy_runs) {
+    fewest = std::min(fewest, r.load());
+    most = std::max(most, r.load());
+  }
+  EXPECT_LE(most - fewest, 2) << "the flat-out queues shared the worker unevenly";
 }
 
 // An unbounded queue is admitted while the pool queue is full; a bounded one is refused.
