@@ -16,9 +16,13 @@ absl::Status Invalid(const std::string& message) { return absl::InvalidArgumentE
 
 bool Finite(double v) { return std::isfinite(v); }
 
+// A present value is finite; an absent one may be NaN (the protocol's "absent") but never
+// +-inf, so no infinity is stored or echoed even in a field the engines ignore.
+bool AltitudeValueOk(bool present, double v) { return present ? Finite(v) : !std::isinf(v); }
+
 bool FiniteAltitude(const v1::AltitudeObservation& a) {
-  return (!a.has_barometric() || Finite(a.barometric_height_m())) &&
-         (!a.has_agl() || Finite(a.agl_m()));
+  return AltitudeValueOk(a.has_barometric(), a.barometric_height_m()) &&
+         AltitudeValueOk(a.has_agl(), a.agl_m());
 }
 
 }  // namespace

@@ -3,9 +3,8 @@
 
 #include <gtest/gtest.h>
 
-#include <limits>
-
 #include <cmath>
+#include <limits>
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -288,6 +287,19 @@ TEST(InputLimits, KeyframeCountsStringsAndNonFiniteFields) {
   k.mutable_altitude()->set_has_agl(true);
   k.mutable_altitude()->set_agl_m(std::numeric_limits<double>::infinity());
   EXPECT_NE(ValidateKeyframe(k, cam, 0, limits).message().find("altitude"), std::string::npos);
+  // Absent values: NaN is the protocol's "absent", +-inf is refused even where it is ignored.
+  k.mutable_altitude()->set_has_agl(false);
+  EXPECT_FALSE(ValidateKeyframe(k, cam, 0, limits).ok());
+  k.mutable_altitude()->set_agl_m(std::nan(""));
+  k.mutable_altitude()->set_barometric_height_m(std::nan(""));
+  EXPECT_TRUE(ValidateKeyframe(k, cam, 0, limits).ok());
+  k.mutable_altitude()->set_barometric_height_m(-std::numeric_limits<double>::infinity());
+  EXPECT_FALSE(ValidateKeyframe(k, cam, 0, limits).ok());
+  k.mutable_altitude()->set_has_barometric(true);
+  k.mutable_altitude()->set_barometric_height_m(std::nan(""));
+  EXPECT_FALSE(ValidateKeyframe(k, cam, 0, limits).ok());
+  k.mutable_altitude()->set_barometric_height_m(480.5);
+  EXPECT_TRUE(ValidateKeyframe(k, cam, 0, limits).ok());
 }
 
 TEST(ValidateSessionStart, DroneIdMustBePrintable) {

@@ -48,3 +48,19 @@ if(GEOLOC_BUILD_BENCHMARKS)
   geoloc_add_executable(NAME geoloc-map-scale-benchmark SRCS map_scale_benchmark.cc
     LINK_LIBS geoloc::localization geoloc::db geoloc::geo benchmark::benchmark opencv_imgcodecs)
 endif()
+
+# Hostile inputs (issue 15): each case of the issue's list against the real geoloc-server on
+# loopback, its gRPC status and the server CPU it cost (/proc and getrusage); fails unless every
+# case gets its expected status within 100 ms of server CPU (or is served). Debian's python3
+# (python3-grpcio); ctest builds nothing: build geoloc-server, geoloc-map, geoloc_python_proto.
+find_program(GEOLOC_DEBIAN_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(NOT GEOLOC_DEBIAN_PYTHON3)
+  set(GEOLOC_DEBIAN_PYTHON3 /usr/bin/python3)
+endif()
+add_test(NAME bench/hostile_cost
+  COMMAND ${GEOLOC_DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/hostile_cost.py
+    --bin ${PROJECT_BINARY_DIR}/bin --build ${PROJECT_BINARY_DIR} --source ${PROJECT_SOURCE_DIR}
+    --work ${CMAKE_CURRENT_BINARY_DIR}/hostile_cost --json ${CMAKE_CURRENT_BINARY_DIR}/hostile_cost.json
+    --tries 3 --check --max-cpu-ms 100)
+set_tests_properties(bench/hostile_cost PROPERTIES LABELS "integration;process" TIMEOUT 300
+  ENVIRONMENT PYTHONDONTWRITEBYTECODE=1 SKIP_RETURN_CODE 77)
