@@ -47,6 +47,9 @@ if(NOT _old_content STREQUAL _content)  # rewrite only on change, so nothing reb
   file(WRITE ${_generated} "${_content}")
 endif()
 
+# libpq (Debian libpq-dev) for the PostgreSQL results log shared by replicas (issue 14).
+find_package(PostgreSQL REQUIRED)
+
 geoloc_add_library(NAME db
   SRCS
     sqlite_statement.cc
@@ -58,9 +61,20 @@ geoloc_add_library(NAME db
     sqlite_results_log.cc
     sqlite_reference_batch.cc
     token_hash.cc
+    postgres_connection.cc
+    postgres_results_log.cc
+    results_store.cc
   # SQLite is public: sqlite_statement.h and migrations.h take sqlite3* handles.
   PUBLIC_LINK_LIBS geoloc::util geoloc::map absl::status absl::statusor SQLite::SQLite3
-  PRIVATE_LINK_LIBS absl::strings absl::str_format OpenSSL::Crypto)
+  PRIVATE_LINK_LIBS absl::strings absl::str_format OpenSSL::Crypto PostgreSQL::PostgreSQL)
+
+# A throw-away PostgreSQL server on loopback for tests and benchmarks (initdb + pg_ctl).
+if(GEOLOC_BUILD_TESTS OR GEOLOC_BUILD_BENCHMARKS)
+  geoloc_add_library(NAME postgres_test_util
+    SRCS postgres_test_util.cc
+    PUBLIC_LINK_LIBS geoloc::db absl::status absl::statusor
+    PRIVATE_LINK_LIBS absl::strings)
+endif()
 
 # Importers of reference rasters (GDAL), used by geoloc-map import-*.
 geoloc_add_library(NAME importers
@@ -85,6 +99,10 @@ geoloc_add_test(NAME db/sqlite_references SRCS sqlite_references_test.cc LINK_LI
 geoloc_add_test(NAME db/sqlite_reference_batch SRCS sqlite_reference_batch_test.cc
   LINK_LIBS geoloc::db)
 geoloc_add_test(NAME db/sqlite_results_log SRCS sqlite_results_log_test.cc LINK_LIBS geoloc::db)
+# The results-log store tests on both backends: SQLite and a real PostgreSQL server the test
+# starts on loopback (its cases skip, visibly, without the postgresql-15 binaries).
+geoloc_add_test(NAME db/results_log SRCS results_log_test.cc
+  LINK_LIBS geoloc::db geoloc::postgres_test_util geoloc::map_cli LABELS integration)
 geoloc_add_test(NAME db/ortho_importer SRCS importers/ortho_importer_test.cc
   LINK_LIBS geoloc::importers geoloc::testing GDAL::GDAL opencv_imgproc opencv_imgcodecs
   LABELS slow realdata)
@@ -96,6 +114,11 @@ geoloc_add_test(NAME db/map_cli SRCS map_cli_test.cc
   LINK_LIBS geoloc::map_cli nlohmann_json::nlohmann_json LABELS process)
 geoloc_add_test(NAME db/map_cli_import SRCS map_cli_import_test.cc
   LINK_LIBS geoloc::map_cli geoloc::db GDAL::GDAL opencv_imgcodecs)
+if(GEOLOC_BUILD_BENCHMARKS)
+  # AppendKeyframe latency, SQLite file vs a local PostgreSQL server (reported, not a test).
+  geoloc_add_executable(NAME geoloc-results-log-benchmark SRCS results_log_benchmark.cc
+    LINK_LIBS geoloc::db geoloc::postgres_test_util benchmark::benchmark)
+endif()
 if(TARGET test_db_map_cli)
   add_dependencies(test_db_map_cli geoloc-map)
 endif()

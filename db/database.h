@@ -140,6 +140,19 @@ class Database : public ReferenceStore {
 
   // Flushes the WAL into the main file (used at shutdown).
   virtual absl::Status Checkpoint() = 0;
+
+  // Cluster-wide one-writer claim of a session (the server calls it once its process-local
+  // registry has claimed the session). A store shared by replicas on several hosts (the
+  // PostgreSQL results log, db/postgres_results_log.h) holds the claim until
+  // ReleaseSessionWriter or until this process's connection dies, and answers ABORTED while
+  // another process holds it (after waiting up to `wait_s`). The default is for a store that
+  // one process serves (SQLite): the process registry is the whole claim, so it always succeeds.
+  virtual absl::Status ClaimSessionWriter(int64_t session_id, double wait_s) {
+    (void)session_id;
+    (void)wait_s;
+    return absl::OkStatus();
+  }
+  virtual void ReleaseSessionWriter(int64_t session_id) { (void)session_id; }
 };
 
 struct DatabaseOptions {

@@ -13,6 +13,7 @@
 #include <variant>
 
 #include <nlohmann/json.hpp>
+#include <unistd.h>
 
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
@@ -20,6 +21,7 @@
 #include "absl/strings/match.h"
 #include "absl/strings/str_split.h"
 #include "common/util/status_macros.h"
+#include "db/results_store.h"
 #include "db/sqlite_database.h"
 
 namespace geoloc {
@@ -225,8 +227,19 @@ std::string Printable(const std::string& text) {
 }
 
 absl::Status RunSessions(const MapCliArgs& args, std::ostream& out) {
-  GEOLOC_ASSIGN_OR_RETURN(std::unique_ptr<SqliteDatabase> db, OpenForReading(args.map_path));
-  GEOLOC_ASSIGN_OR_RETURN(std::vector<SessionSummary> sessions, db->ListSessions());
+  std::vector<SessionSummary> sessions;
+  if (!args.results_store.empty()) {  // the servers' shared results log, not the map file
+    if (absl::StartsWith(args.results_store, "sqlite://") &&
+        access(args.results_store.substr(9).c_str(), F_OK) != 0) {
+      return absl::NotFoundError(absl::StrCat("results store ", args.results_store,
+                                              ": no such file"));
+    }
+    GEOLOC_ASSIGN_OR_RETURN(std::unique_ptr<ResultsLog> log, OpenResultsLog(args.results_store));
+    GEOLOC_ASSIGN_OR_RETURN(sessions, log->ListSessions());
+  } else {
+    GEOLOC_ASSIGN_OR_RETURN(std::unique_ptr<SqliteDatabase> db, OpenForReading(args.map_path));
+    GEOLOC_ASSIGN_OR_RETURN(sessions, db->ListSessions());
+  }
   if (sessions.empty()) {
     out << "no sessions\n";
     return absl::OkStatus();
@@ -297,8 +310,11 @@ MapCliApp::MapCliApp(MapCliArgs* p) {
                        "DEM tiles and results",
                        MapCliArgs::Command::kInfo);
   info->add_flag("--json", p->json, "Machine-readable output (one JSON object)");
-  add("sessions", "List sessions with their keyframe, pose and object counts",
-      MapCliArgs::Command::kSessions);
+  CLI::App* sessions = add("sessions", "List sessions with their keyframe, pose and object counts",
+                           MapCliArgs::Command::kSessions);
+  sessions->add_option("--results-store", p->results_store,
+                       "Read the sessions from this results log (the servers' --results-store: "
+                       "sqlite:///abs/path or postgresql://user@host:port/db) instead of MAP");
 
   auto tiling = [&](CLI::App* sub, const char* inputs_name, const char* inputs_what) {
     sub->add_option(inputs_name, p->inputs, inputs_what)->required();

@@ -26,6 +26,7 @@ struct MapCliArgs {
   };
   Command command = Command::kHelp;
   std::string map_path;
+  std::string results_store;  // sessions: a results log URL (db/results_store.h) instead of MAP
   // init
   bool has_origin = false;
   double origin_latitude_deg = 0, origin_longitude_deg = 0, origin_height_m = 0;

@@ -3,8 +3,10 @@
 #   GEOLOC_MAP_DIR=/path/to/dir/with/map.sqlite docker compose -f deploy/compose.yaml up -d
 #   geoloc-client fly FLIGHT --server 127.0.0.1:8443 --drone-id uav-7
 # The replicas share one SQLite store (map + sessions/keyframes log) in the `store` volume: WAL
-# lets several processes on ONE host use it; replicas on several hosts need the PostgreSQL
-# backend (future work). The map you built is mounted read-only and copied into the store once.
+# lets several processes on ONE host use it. Replicas on several hosts share a PostgreSQL results
+# log instead (server key results_store, commented in the server YAML below; tested by
+# tests/deploy/nginx_replicas_test.py --results-store postgres), each with its own copy of the
+# map. The map you built is mounted read-only and copied into the store once.
 # Untested as a whole (no image registry where the tests run): tests/deploy checks its
 # invariants, and runs the same nginx config and server YAML with real processes.
 name: geoloc
@@ -90,6 +92,11 @@ configs:
     content: |
       # The live store: the map plus the sessions/keyframes log, shared by the replicas.
       map: /var/lib/geoloc/store/map.sqlite
+      # Replicas on several nodes: put the results log (sessions, keyframes, poses, objects) in
+      # PostgreSQL instead, and give every pod its own read-only copy of the map (an image layer or
+      # a ReadOnlyMany volume; no seeding, no podAffinity). The password comes from the
+      # environment (PGPASSWORD from a Secret), never from this file. Then:
+      # results_store: postgresql://geoloc@geoloc-postgres:5432/geoloc?sslmode=require
       listen: "0.0.0.0:50051"
       worker_threads: 2
       max_sessions: 64

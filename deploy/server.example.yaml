@@ -5,6 +5,8 @@
 # flags given on the command line win over this file. Heights are WGS84 ellipsoidal.
 # SQLite map file (created by geoloc-map init)
 map: /var/lib/geoloc/map.sqlite
+# Results log (sessions, keyframes, poses, objects): empty = the map file; sqlite:///abs/path; postgresql://user@host:port/db shared by replicas
+results_store: ""
 # host:port to serve on; port 0 picks a free one
 listen: "127.0.0.1:50051"
 # If set, the chosen port is written to this file
@@ -151,6 +153,19 @@ fusion:
   use_gnss: true
   # Height observations as vertical priors (robust loss)
   use_height: true
+  altitude:
+    # Fuse AltitudeObservation barometric heights
+    use_barometric: true
+    # Barometric height 1-sigma (noise + offset), m
+    barometric_sigma_m: 1.5
+    # Fuse AltitudeObservation AGL over the map's DEM
+    use_agl: true
+    # AGL (rangefinder) 1-sigma, m
+    agl_sigma_m: 0.3
+    # DEM height 1-sigma under an AGL, m
+    dem_sigma_m: 1
+    # AGL without GNSS: horizontal sigma of one step since the newest pose, m
+    agl_motion_sigma_m: 5
   # GNSS may initialise a segment without fixes
   initialize_from_gnss: true
   # IMU tilt (and yaw if given) priors

@@ -10,7 +10,10 @@ geoloc_add_test(NAME server/validation SRCS validation_test.cc
   LINK_LIBS geoloc::server opencv_core opencv_imgcodecs)
 geoloc_add_test(NAME server/session SRCS session_test.cc
   LINK_LIBS geoloc::server opencv_core opencv_imgcodecs)
+geoloc_add_test(NAME server/session_cluster SRCS session_cluster_test.cc
+  LINK_LIBS geoloc::server geoloc::postgres_test_util opencv_core opencv_imgcodecs LABELS integration)
 geoloc_add_test(NAME server/engine_adapter SRCS engine_adapter_test.cc LINK_LIBS geoloc::server)
+geoloc_add_test(NAME server/pose_convert SRCS pose_convert_test.cc LINK_LIBS geoloc::server)
 geoloc_add_test(NAME server/session_attitude SRCS session_attitude_test.cc
   LINK_LIBS geoloc::server geoloc::testing opencv_core opencv_imgcodecs LABELS slow)
 geoloc_add_test(NAME server/admission SRCS admission_test.cc LINK_LIBS geoloc::server)

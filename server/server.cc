@@ -17,6 +17,7 @@
 #include "absl/strings/str_join.h"
 #include "common/util/logging.h"
 #include "common/util/status_macros.h"
+#include "db/results_store.h"
 
 namespace geoloc {
 namespace {
@@ -82,7 +83,10 @@ GeolocServer::~GeolocServer() { Shutdown(); }
 
 absl::Status GeolocServer::Start() {
   GEOLOC_RETURN_IF_ERROR(options_.Validate());
-  GEOLOC_ASSIGN_OR_RETURN(db_, OpenDatabase(options_.map_path, DatabaseOptions{}));
+  GEOLOC_ASSIGN_OR_RETURN(db_, OpenStore(options_.map_path, options_.results_store));
+  if (auto* split = dynamic_cast<SplitDatabase*>(db_.get())) {
+    LOG(INFO) << "results store: " << split->results().Describe();
+  }
   GEOLOC_ASSIGN_OR_RETURN(map_, LoadMapContext(db_.get()));
   if (options_.enable_ortho) GEOLOC_RETURN_IF_ERROR(EnableOrthoEngine(map_.get(), options_.ortho));
   if (options_.enable_landmark) {

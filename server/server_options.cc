@@ -17,6 +17,7 @@
 #include <opencv2/calib3d.hpp>
 
 #include "absl/strings/ascii.h"
+#include "absl/strings/match.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
@@ -230,6 +231,9 @@ std::vector<ServerOption> BuildOptionList() {
   r.Group("Server");
   r.Add("map", [](ServerOptions& o) -> auto& { return o.map_path; },
         "SQLite map file (created by geoloc-map init)");
+  GEOLOC_OPTION(r, results_store,
+                "Results log (sessions, keyframes, poses, objects): empty = the map file; "
+                "sqlite:///abs/path; postgresql://user@host:port/db shared by replicas");
   GEOLOC_OPTION(r, listen, "host:port to serve on; port 0 picks a free one");
   GEOLOC_OPTION(r, port_file, "If set, the chosen port is written to this file");
   r.Add("worker_threads", [](ServerOptions& o) -> auto& { return o.worker_threads; },
@@ -595,6 +599,12 @@ absl::Status SetServerOption(const std::string& key, const std::string& text,
 
 absl::Status ServerOptions::Validate() const {
   if (map_path.empty()) return absl::InvalidArgumentError("--map is required");
+  if (!results_store.empty() && !absl::StartsWith(results_store, "sqlite:///") &&
+      !absl::StartsWith(results_store, "postgresql://") &&
+      !absl::StartsWith(results_store, "postgres://")) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "results_store '", results_store, "' is neither sqlite:///abs/path nor postgresql://..."));
+  }
   if (listen.find(':') == std::string::npos) {
     return absl::InvalidArgumentError(absl::StrCat("--listen '", listen, "' is not host:port"));
   }

@@ -26,6 +26,9 @@ namespace geoloc {
 
 struct ServerOptions {
   std::string map_path;                    // SQLite map file (must be initialised)
+  // Where sessions, keyframes, poses and objects go (db/results_store.h): "" = the map file;
+  // sqlite:///abs/path; postgresql://user@host:port/db shared by replicas on any host.
+  std::string results_store;
   std::string listen = "127.0.0.1:50051";  // host:port; port 0 picks a free one
   std::string port_file;                   // if set, the chosen port is written here
   int worker_threads = 2;                  // engine pool size, [1, 256]

@@ -109,7 +109,10 @@ Session::Session(const MapContext* map, SessionOptions options)
       fusion_(std::make_unique<SessionFusion>(options_.fusion)) {}
 
 Session::~Session() {
-  if (claimed_) options_.serving->live_sessions.Release(record_.id);
+  if (claimed_) {
+    map_->db->ReleaseSessionWriter(record_.id);  // the results store's cluster-wide claim
+    options_.serving->live_sessions.Release(record_.id);
+  }
 }
 
 void Session::Record(const char* stage, std::chrono::steady_clock::time_point since) const {
@@ -152,6 +155,28 @@ absl::StatusOr<v1::SessionAccepted> Session::Start(const v1::SessionStart& start
             "session ", found->public_id, " is live on another stream; a resume takes over only "
             "once that stream is gone (closed, or timed out after admission.idle_timeout_s)"));
       }
+      // Cluster-wide too (a results store shared by replicas: ABORTED while another replica
+      // writes the session), then read again: the previous writer may have committed
+      // keyframes after the reads above and before it let go.
+      absl::Status cluster = map_->db->ClaimSessionWriter(found->id, 1.0);
+      if (cluster.ok()) {
+        if (auto current = map_->db->GetSession(found->id); !current.ok()) {
+          cluster = current.status();
+        } else if (current->ended_unix_s != 0) {
+          cluster = absl::FailedPreconditionError(absl::StrCat(
+              "session ", found->public_id, " has ended (SessionEnd was received); start a new one"));
+        } else if (current->last_seq != found->last_seq) {
+          current->resume_token = found->resume_token;  // the store returns only its hash
+          found = std::move(current);
+          keyframes = map_->db->ListKeyframes(found->id);
+          if (!keyframes.ok()) cluster = keyframes.status();
+        }
+        if (!cluster.ok()) map_->db->ReleaseSessionWriter(found->id);
+      }
+      if (!cluster.ok()) {
+        options_.serving->live_sessions.Release(found->id);
+        return cluster;
+      }
       claimed_ = true;
     }
     record_ = *found;
@@ -168,6 +193,13 @@ absl::StatusOr<v1::SessionAccepted> Session::Start(const v1::SessionStart& start
     if (!created.ok()) return created.status();
     record_ = *created;
     if (options_.serving != nullptr) claimed_ = options_.serving->live_sessions.TryClaim(record_.id);
+    if (claimed_) {
+      if (absl::Status s = map_->db->ClaimSessionWriter(record_.id, 0); !s.ok()) {
+        options_.serving->live_sessions.Release(record_.id);
+        claimed_ = false;
+        return s;
+      }
+    }
   }
   camera_ = start.camera();
   camera_model_ = ToCameraModel(camera_);

@@ -12,6 +12,11 @@ data:
   server.yaml: |
     # The live store: the map plus the sessions/keyframes log, shared by the replicas.
     map: /var/lib/geoloc/store/map.sqlite
+    # Replicas on several nodes: put the results log (sessions, keyframes, poses, objects) in
+    # PostgreSQL instead, and give every pod its own read-only copy of the map (an image layer or
+    # a ReadOnlyMany volume; no seeding, no podAffinity). The password comes from the
+    # environment (PGPASSWORD from a Secret), never from this file. Then:
+    # results_store: postgresql://geoloc@geoloc-postgres:5432/geoloc?sslmode=require
     listen: "0.0.0.0:50051"
     worker_threads: 2
     max_sessions: 64

@@ -1,7 +1,8 @@
 # geoloc-server replicas. All of them open ONE SQLite store (map + results log, WAL mode), which
 # is only safe for processes on one host: the store is a ReadWriteOnce volume and the pods are
-# required onto the node that holds it (podAffinity below). Replicas on several nodes need the
-# PostgreSQL backend (future work; see ARCHITECTURE.md "Scale-out").
+# required onto the node that holds it (podAffinity below). Replicas on several nodes put the
+# results log in PostgreSQL (results_store in configmap.yaml) and each mount a read-only map copy:
+# then drop the seed init container, the RWO store volume and the podAffinity.
 apiVersion: apps/v1
 kind: Deployment
 metadata:

@@ -1,5 +1,5 @@
 # Scale-out deployment (issue 14 item 5): deploy/ checked against the real server, and nginx in
-# front of two real replicas on one SQLite store. Both scripts run under Debian's /usr/bin/python3
+# front of two real replicas on one SQLite store, or on a shared PostgreSQL results log. Both scripts run under Debian's /usr/bin/python3
 # (python3-yaml); the nginx test reports Skipped without nginx (Debian package nginx).
 # ctest builds nothing: `cmake --build build --target deploy_deps` before `ctest -R deploy/`.
 find_program(GEOLOC_DEBIAN_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
@@ -25,6 +25,18 @@ add_test(NAME deploy/nginx_replicas
     --bin ${PROJECT_BINARY_DIR}/bin --source ${PROJECT_SOURCE_DIR}
     --work ${CMAKE_CURRENT_BINARY_DIR}/work --drones 8 --strict)
 set_tests_properties(deploy/nginx_replicas PROPERTIES LABELS "process;deploy" TIMEOUT 300
+  ENVIRONMENT PYTHONDONTWRITEBYTECODE=1
+  SKIP_RETURN_CODE 77)
+
+# The same scenario with the replicas on a shared PostgreSQL results log (a real server the test
+# starts on loopback, postgres_harness.py), each replica with its own copy of the map file as on
+# separate hosts; Skipped without the postgresql-15 server binaries.
+add_test(NAME deploy/nginx_replicas_postgres
+  COMMAND ${GEOLOC_DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/nginx_replicas_test.py
+    --bin ${PROJECT_BINARY_DIR}/bin --source ${PROJECT_SOURCE_DIR}
+    --work ${CMAKE_CURRENT_BINARY_DIR}/work --drones 8 --strict --results-store postgres)
+set_tests_properties(deploy/nginx_replicas_postgres PROPERTIES
+  LABELS "process;deploy;integration" TIMEOUT 300
   ENVIRONMENT PYTHONDONTWRITEBYTECODE=1
   SKIP_RETURN_CODE 77)
 

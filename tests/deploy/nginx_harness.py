@@ -94,13 +94,13 @@ def session_starts(log_path, with_time=False):
 
 
 class Replica:
-    def __init__(self, name, bin_dir, config, store, work):
+    def __init__(self, name, bin_dir, config, store, work, extra=()):
         self.name = name
         self.log = os.path.join(work, name + ".log")
         port_file = os.path.join(work, name + ".port")
         self.proc = subprocess.Popen(
             [os.path.join(bin_dir, "geoloc-server"), "--config", config, "--map", store,
-             "--listen", "127.0.0.1:0", "--port-file", port_file],
+             "--listen", "127.0.0.1:0", "--port-file", port_file] + list(extra),
             stdout=open(self.log, "w"), stderr=subprocess.STDOUT)
         wait_for(lambda: os.path.exists(port_file) and open(port_file).read().strip() or
                  self.proc.poll() is not None, 30, name + " to listen")
@@ -199,29 +199,37 @@ def fly(client, flight, server, drone, out, rate):
     return subprocess.Popen(argv, stdout=open(out + ".stdout", "w"), stderr=open(out + ".stderr", "w"))
 
 
-def store_keyframes(store):
-    """{drone: {session public id: [seq, ...]}} and {(session, seq): timestamp_s}."""
+def _rows(store, sql):
+    """Rows of `sql` from the results log: a SQLite file path, or a PostgresStore
+    (postgres_harness.py) whose psql rows are converted by the callers."""
+    if not isinstance(store, str):
+        return store.query(sql)
     db = sqlite3.connect("file:%s?mode=ro" % store, uri=True, timeout=10)
     try:
-        per_drone = {}
-        stamps = {}
-        for drone, session, seq, t in db.execute(
-                "SELECT s.drone_id, s.public_id, k.seq, k.timestamp_s FROM keyframes k "
-                "JOIN sessions s ON s.id = k.session_id ORDER BY s.id, k.seq"):
-            per_drone.setdefault(drone, {}).setdefault(session, []).append(seq)
-            stamps[(session, seq)] = t
-        return per_drone, stamps
+        return list(db.execute(sql))
     finally:
         db.close()
+
+
+def store_keyframes(store):
+    """{drone: {session public id: [seq, ...]}} and {(session, seq): timestamp_s}."""
+    per_drone = {}
+    stamps = {}
+    for drone, session, seq, t in _rows(
+            store, "SELECT s.drone_id, s.public_id, k.seq, k.timestamp_s FROM keyframes k "
+                   "JOIN sessions s ON s.id = k.session_id ORDER BY s.id, k.seq"):
+        per_drone.setdefault(drone, {}).setdefault(session, []).append(int(seq))
+        stamps[(session, int(seq))] = float(t)
+    return per_drone, stamps
 
 
 def last_seqs(store):
-    db = sqlite3.connect("file:%s?mode=ro" % store, uri=True, timeout=10)
-    try:
-        return {pid: (drone, last) for pid, drone, last in
-                db.execute("SELECT public_id, drone_id, last_seq FROM sessions")}
-    finally:
-        db.close()
+    return {pid: (drone, int(last)) for pid, drone, last in
+            _rows(store, "SELECT public_id, drone_id, last_seq FROM sessions")}
+
+
+def session_count(store):
+    return int(_rows(store, "SELECT count(*) FROM sessions")[0][0])
 
 
 def acked_seqs(results_dir):

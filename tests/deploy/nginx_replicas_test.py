@@ -1,9 +1,15 @@
 #!/usr/bin/python3
-"""Scale-out on one host, for real: two geoloc-server replicas on one SQLite store behind nginx
-(deploy/nginx-grpc.conf, ports filled in), N drones flown through nginx by the real
-geoloc-client, each with its own drone id (issue 14 item 5).
+"""Scale-out, for real: two geoloc-server replicas behind nginx (deploy/nginx-grpc.conf, ports
+filled in), N drones flown through nginx by the real geoloc-client, each with its own drone id
+(issue 14 item 5). The replicas share their results log either
+  --results-store map       one SQLite store (map + results log) both open: one host only; or
+  --results-store postgres  a real PostgreSQL server the test starts on loopback
+                            (postgres_harness.py), each replica with its OWN copy of the map file,
+                            as replicas on different hosts: sessions, resume and the one-writer
+                            claim go through PostgreSQL only (the map copies get no sessions).
 
 usage: nginx_replicas_test.py --bin BIN --source SRC --work DIR [--drones N] [--client C] [--strict]
+                              [--results-store map|postgres]
   front    through nginx: grpc.health.v1 SERVING, the Dockerfile's HEALTHCHECK command exits 0,
            limit_conn lets 16 streams from one address open and refuses the 17th (UNAVAILABLE)
   phase 1  every drone flies the 20-keyframe flight: every client exits 0, every keyframe of
@@ -22,7 +28,8 @@ ack persisted exactly once, nothing lost" and the gap is printed, unless --stric
 one-condition fix in client/fly_command.cc's Resumable() passes).
 The replicas run with the server YAML of deploy/k8s/configmap.yaml (flags override its map and
 listen address), so the deployed settings are the ones exercised.
-Exit 0 pass, 1 fail, 77 skipped (nginx or python3-yaml missing).
+Exit 0 pass, 1 fail, 77 skipped (nginx, python3-yaml or, with postgres, the postgresql-15
+server binaries missing).
 """
 import argparse
 import json
@@ -37,10 +44,17 @@ import tempfile
 import time
 
 from nginx_harness import (acked_seqs, check, check_stream_limit, failures, fly, free_port,
-                           healthcheck_argv, last_seqs, Replica, run, session_starts, skip,
-                           stop_and_clean, store_keyframes, wait_for, write_nginx_conf)
+                           healthcheck_argv, last_seqs, Replica, run, session_count,
+                           session_starts, skip, stop_and_clean, store_keyframes, wait_for,
+                           write_nginx_conf)
+from postgres_harness import find_postgres, PostgresServer, PostgresStore
 
 FRAMES = 20
+
+
+def writer_claims(results):
+    return int(results.query("SELECT count(*) FROM pg_locks WHERE locktype = 'advisory' AND "
+                             "classid = 1195724620 AND granted")[0][0])
 
 
 def main():
@@ -53,6 +67,8 @@ def main():
     ap.add_argument("--strict", action="store_true",
                     help="fail on the known gap too (a client that does not resume after the "
                          "proxy's RST_STREAM)")
+    ap.add_argument("--results-store", choices=("map", "postgres"), default="map",
+                    help="where the replicas' results log lives (see the module doc)")
     args = ap.parse_args()
     nginx = shutil.which("nginx") or ("/usr/sbin/nginx" if os.path.exists("/usr/sbin/nginx") else None)
     if nginx is None:
@@ -61,17 +77,26 @@ def main():
         import yaml
     except ImportError:
         skip("python3-yaml is not installed")
+    pg_bin = None
+    if args.results_store == "postgres":
+        pg_bin = find_postgres()
+        if pg_bin is None:
+            skip("PostgreSQL server binaries not found (no /usr/lib/postgresql/*/bin/initdb; "
+                 "Debian package postgresql-15)")
 
     os.makedirs(args.work, exist_ok=True)
     work = tempfile.mkdtemp(prefix="nginx_replicas.", dir=args.work)
     procs = []
+    pg = []
     try:
-        return scenario(args, nginx, yaml, work, procs)
+        return scenario(args, nginx, yaml, work, procs, pg_bin, pg)
     finally:
-        stop_and_clean(procs, work)
+        stop_and_clean(procs, work)  # the replicas first, then their database
+        for server in pg:
+            server.stop()
 
 
-def scenario(args, nginx, yaml, work, procs):
+def scenario(args, nginx, yaml, work, procs, pg_bin, pg):
     b = args.bin
     client = args.client or os.path.join(b, "geoloc-client")
     t0 = time.monotonic()
@@ -99,8 +124,25 @@ def scenario(args, nginx, yaml, work, procs):
         f.write(cm["data"]["server.yaml"])
 
     replicas = {}
+    map_copies = []
+    results = store  # where the checks read sessions and keyframes
+    if args.results_store == "postgres":
+        t_pg = time.monotonic()
+        pg.append(PostgresServer(pg_bin))
+        pg[0].create_database("geoloc")
+        results = PostgresStore(pg[0], "geoloc")
+        print("postgres: server on 127.0.0.1:%d started in %.1f s" %
+              (pg[0].port, time.monotonic() - t_pg), flush=True)
     for name in ("replica-a", "replica-b"):
-        r = Replica(name, b, config, store, work)
+        extra = []
+        replica_map = store
+        if args.results_store == "postgres":
+            # Each replica its own copy of the map, as on its own host.
+            replica_map = os.path.join(work, name + ".map.sqlite")
+            shutil.copyfile(store, replica_map)
+            map_copies.append(replica_map)
+            extra = ["--results-store", results.url]
+        r = Replica(name, b, config, replica_map, work, extra)
         replicas[name] = r
         procs.append(r.proc)
     by_address = {r.address: name for name, r in replicas.items()}
@@ -174,7 +216,7 @@ def scenario(args, nginx, yaml, work, procs):
     check(all(upstreams.get(d) == {home.get(d)} for d in drones),
           "phase 1: nginx sent each drone to the replica that logged it %s" %
           {d: sorted(upstreams.get(d, ())) for d in drones})
-    per_drone, stamps = store_keyframes(store)
+    per_drone, stamps = store_keyframes(results)
     ok = True
     for d in drones:
         sessions = per_drone.get(d, {})
@@ -217,7 +259,12 @@ def scenario(args, nginx, yaml, work, procs):
         for drone, session, resumed in session_starts(r.log)[before[n]:]:
             if resumed is None:
                 phase2_new[drone] = (n, session)
-    at_kill = last_seqs(store)
+    at_kill = last_seqs(results)
+    if pg:
+        # Every live session's writer claim is a PostgreSQL advisory lock (class "GEOL").
+        claims = writer_claims(results)
+        check(claims == len(drones), "postgres: %d writer claims (advisory locks) held while "
+              "%d drones fly (want one each)" % (claims, len(drones)))
     replicas[victim].proc.send_signal(signal.SIGKILL)
     replicas[victim].proc.wait()
     t_kill = time.monotonic()
@@ -242,6 +289,14 @@ def scenario(args, nginx, yaml, work, procs):
         time.sleep(0.05)
     rcs = {d: p.wait(timeout=5) for d, p in clients.items()}
     phase2_s = time.monotonic() - t2
+    if pg:
+        try:
+            wait_for(lambda: writer_claims(results) == 0, 10, "the writer claims to be released")
+        except RuntimeError:
+            pass  # reported by the check below
+        check(writer_claims(results) == 0,
+              "postgres: every writer claim released once the streams ended (the killed "
+              "replica's with its connections)")
     # nginx resets the client's stream (RST_STREAM INTERNAL_ERROR) when the replica behind it
     # dies; gRPC reports INTERNAL. A client whose resume logic does not treat that as a broken
     # link exits 1 there: the known gap (the fix is one condition in client/fly_command.cc's
@@ -273,7 +328,7 @@ def scenario(args, nginx, yaml, work, procs):
     check(stderr_resumes == len(resuming),
           "phase 2: %d of %d resuming clients report the resume" % (stderr_resumes, len(resuming)))
 
-    per_drone, stamps = store_keyframes(store)
+    per_drone, stamps = store_keyframes(results)
     lost = 0
     for d in drones:
         session = phase2_new.get(d, (None, None))[1]
@@ -291,6 +346,9 @@ def scenario(args, nginx, yaml, work, procs):
               for sessions in per_drone.values() for s, seqs in sessions.items() for q in seqs),
           "phase 2: every stored keyframe has its vo.csv timestamp")
     total = sum(len(seqs) for sessions in per_drone.values() for seqs in sessions.values())
+    if map_copies:
+        check(all(session_count(m) == 0 for m in map_copies),
+              "postgres: the replicas' map copies hold no sessions (the results log is shared)")
     # Nothing beyond what was acked: a gap drone's phase-2 session holds exactly its acks.
     want_total = 2 * len(drones) * FRAMES
     if not args.strict:
