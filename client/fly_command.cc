@@ -330,7 +330,15 @@ int RunFly(const FlyOptions& options, std::ostream& out, std::ostream& err) {
     ++resumes;
     // The server has every seq <= last_persisted_seq durably: acks lost with the old stream
     // are taken from it; everything after it is sent again.
+    // That includes a keyframe whose send failed as the stream broke although the server had
+    // read and stored it: it counts as sent (and persisted), not as skipped.
     const uint64_t last = resumed->last_persisted_seq();
+    for (const FlightFrame& frame : flight->frames) {
+      const uint64_t seq = frame.keyframe.seq();
+      if (seq > last || added.count(seq)) continue;
+      added.insert(seq);
+      results.AddSent(seq, frame.keyframe.timestamp_s());
+    }
     for (const auto& [seq, k] : results.keyframes()) {
       if (seq > last || k.persisted || !added.count(seq)) continue;
       v1::FlightUpdate ack;
