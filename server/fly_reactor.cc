@@ -14,6 +14,8 @@ namespace {
 // How long a refused client should wait before retrying (trailing metadata retry-after-ms): a
 // session slot frees when a flight ends, typically seconds.
 constexpr char kRetryAfterStreamMs[] = "5000";
+// A keyframe due on its capture clock more than this after it was queued is ahead of real time.
+constexpr double kAheadOfClockS = 0.25;
 }  // namespace
 
 FlyReactor* FlyReactor::Create(grpc::CallbackServerContext* context, const MapContext* map,
@@ -211,13 +213,21 @@ void FlyReactor::IngestKeyframe(std::shared_ptr<const v1::Keyframe> keyframe,
           ? capture_clock_.Due(keyframe->timestamp_s(),
                                std::chrono::duration<double>(received_at.time_since_epoch()).count())
           : 0;
+  const auto queued_at = std::chrono::steady_clock::now();
+  // A keyframe that arrived ahead of its capture clock (a recording replayed faster than real
+  // time) waits behind the real-time drones' turns (priority class 1); it is served first once
+  // its time has come, so a replay never runs slower than real time because of them.
+  const double ahead_s = due_s - std::chrono::duration<double>(queued_at.time_since_epoch()).count();
+  const int priority_class = ingest.stored && ahead_s > kAheadOfClockS ? 1 : 0;
   absl::MutexLock lock(&mutex_);
   for (v1::FlightUpdate& update : ingest.updates) EnqueueLocked(std::move(update));
   if (!ingest.stored) return;
-  SubmitLocked(queue_.get(), [this, keyframe = std::move(keyframe), due_s,
-                              queued_at = std::chrono::steady_clock::now()] {
-    return AnswerKeyframe(*keyframe, due_s, queued_at);
-  });
+  SubmitLocked(
+      queue_.get(),
+      [this, keyframe = std::move(keyframe), due_s, queued_at] {
+        return AnswerKeyframe(*keyframe, due_s, queued_at);
+      },
+      priority_class);
 }
 
 std::vector<v1::FlightUpdate> FlyReactor::AnswerKeyframe(
@@ -242,7 +252,8 @@ std::vector<v1::FlightUpdate> FlyReactor::AnswerKeyframe(
 }
 
 void FlyReactor::SubmitLocked(SerialQueue* queue,
-                              std::function<std::vector<v1::FlightUpdate>()> work) {
+                              std::function<std::vector<v1::FlightUpdate>()> work,
+                              int priority_class) {
   ++inflight_;
   auto self = shared_from_this();
   const bool queued = queue->Submit([self, work = std::move(work)] {
@@ -253,7 +264,7 @@ void FlyReactor::SubmitLocked(SerialQueue* queue,
     self->MaybeOptimizeLocked();
     self->ResumeReadingLocked();
     self->MaybeFinishLocked();
-  });
+  }, priority_class);
   if (!queued) {  // only while the pool is stopping (the queue is unbounded)
     --inflight_;
     FailLocked(grpc::Status(grpc::StatusCode::UNAVAILABLE,

@@ -15,7 +15,8 @@
 // take turns one keyframe at a time (fair SerialQueue). A keyframe is answered fusion-only and
 // marked degraded when it waited longer than admission.max_queue_wait_ms for its turn behind
 // other sessions, or when its lateness against the session's capture clock plus the session's
-// expected engine time passes admission.pose_deadline_ms.
+// expected engine time passes admission.pose_deadline_ms. A keyframe that arrived ahead of its
+// capture clock (a replay faster than real time) takes its turn behind real-time drones'.
 #pragma once
 
 #include <grpcpp/grpcpp.h>
@@ -58,9 +59,10 @@ class FlyReactor : public grpc::ServerBidiReactor<v1::FlightMessage, v1::FlightU
   // Refuses the stream: RESOURCE_EXHAUSTED with a retry-after-ms hint.
   void RefuseLocked(const std::string& why) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
   void Begin() ABSL_LOCKS_EXCLUDED(mutex_);
-  // Runs `work` on `queue` and sends the updates it returns.
-  void SubmitLocked(SerialQueue* queue, std::function<std::vector<v1::FlightUpdate>()> work)
-      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
+  // Runs `work` on `queue` (in `priority_class`, see SerialQueue) and sends the updates it
+  // returns.
+  void SubmitLocked(SerialQueue* queue, std::function<std::vector<v1::FlightUpdate>()> work,
+                    int priority_class = 0) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
   // Stage 1 of a keyframe (on ingest_queue_): persists and acks it, then queues stage 2.
   void IngestKeyframe(std::shared_ptr<const v1::Keyframe> keyframe,
                       std::chrono::steady_clock::time_point received_at);

@@ -16,11 +16,12 @@ ThreadPool::ThreadPool(size_t num_threads, size_t max_queued)
 
 ThreadPool::~ThreadPool() { Shutdown(); }
 
-bool ThreadPool::SubmitAt(double key, std::function<void()> task, bool bounded) {
+bool ThreadPool::SubmitAt(int priority_class, double key, std::function<void()> task,
+                          bool bounded) {
   {
     std::lock_guard<std::mutex> lock(mutex_);
     if (stopping_ || (bounded && tasks_.size() >= max_queued_)) return false;
-    tasks_.emplace(std::make_pair(key, next_seq_++), std::move(task));
+    tasks_.emplace(std::make_tuple(priority_class, key, next_seq_++), std::move(task));
   }
   cv_.notify_one();
   return true;
@@ -32,11 +33,11 @@ double ThreadPool::virtual_now() const {
 }
 
 bool ThreadPool::Submit(std::function<void()> task) {
-  return SubmitAt(virtual_now(), std::move(task), /*bounded=*/false);
+  return SubmitAt(0, virtual_now(), std::move(task), /*bounded=*/false);
 }
 
 bool ThreadPool::TrySubmit(std::function<void()> task) {
-  return SubmitAt(virtual_now(), std::move(task), /*bounded=*/true);
+  return SubmitAt(0, virtual_now(), std::move(task), /*bounded=*/true);
 }
 
 void ThreadPool::WaitIdle() {
@@ -63,7 +64,7 @@ bool ThreadPool::WaitIdleFor(std::chrono::milliseconds timeout) {
 }
 
 size_t ThreadPool::ShutdownNow() {
-  std::map<std::pair<double, uint64_t>, std::function<void()>> dropped;
+  std::map<std::tuple<int, double, uint64_t>, std::function<void()>> dropped;
   {
     std::lock_guard<std::mutex> lock(mutex_);
     stopping_ = true;
@@ -90,7 +91,7 @@ void ThreadPool::WorkerLoop() {
       cv_.wait(lock, [this] { return stopping_ || !tasks_.empty(); });
       if (tasks_.empty()) return;  // stopping and drained
       auto first = tasks_.begin();
-      virtual_now_ = std::max(virtual_now_, first->first.first);
+      virtual_now_ = std::max(virtual_now_, std::get<1>(first->first));
       task = std::move(first->second);
       tasks_.erase(first);
       ++running_;
@@ -108,17 +109,23 @@ std::shared_ptr<SerialQueue> SerialQueue::Create(ThreadPool* pool, bool bounded)
   return std::shared_ptr<SerialQueue>(new SerialQueue(pool, bounded));
 }
 
-bool SerialQueue::Submit(std::function<void()> task) {
+bool SerialQueue::Submit(std::function<void()> task, int priority_class) {
   std::lock_guard<std::mutex> lock(mutex_);
-  if (!active_) {
-    // Busy again: start at the pool's virtual time, so idle time earns no credit.
-    used_s_ = std::max(used_s_, pool_->virtual_now());
-    auto self = shared_from_this();
-    if (!pool_->SubmitAt(used_s_, [self] { self->RunOne(); }, bounded_)) return false;
-    active_ = true;
+  tasks_.emplace_back(priority_class, std::move(task));
+  if (active_) return true;
+  if (!QueueTurnLocked(bounded_)) {
+    tasks_.pop_back();
+    return false;
   }
-  tasks_.push_back(std::move(task));
+  active_ = true;
   return true;
+}
+
+bool SerialQueue::QueueTurnLocked(bool bounded) {
+  // Join the current round: a queue that was idle or starved saves up no turns.
+  turns_ = std::max(turns_, pool_->virtual_now());
+  auto self = shared_from_this();
+  return pool_->SubmitAt(tasks_.front().first, turns_, [self] { self->RunOne(); }, bounded);
 }
 
 size_t SerialQueue::pending() const {
@@ -130,23 +137,20 @@ void SerialQueue::RunOne() {
   std::function<void()> task;
   {
     std::lock_guard<std::mutex> lock(mutex_);
-    task = std::move(tasks_.front());  // active_ implies a task is waiting
+    task = std::move(tasks_.front().second);  // active_ implies a task is waiting
     tasks_.pop_front();
   }
-  const auto begin = std::chrono::steady_clock::now();
   task();
-  const double took_s =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - begin).count();
   std::lock_guard<std::mutex> lock(mutex_);
-  used_s_ += took_s;
+  turns_ += 1;
   if (tasks_.empty()) {
     active_ = false;
     return;
   }
-  // The next turn waits behind the turns of queues that used less. Unbounded: these tasks were
-  // admitted already. It fails only when the pool is stopping (ShutdownNow), which drops them.
-  auto self = shared_from_this();
-  if (!pool_->SubmitAt(used_s_, [self] { self->RunOne(); }, /*bounded=*/false)) active_ = false;
+  // The next turn waits behind the other queues' turns of this round. Unbounded: these tasks
+  // were admitted already. It fails only when the pool is stopping (ShutdownNow), which drops
+  // them.
+  if (!QueueTurnLocked(/*bounded=*/false)) active_ = false;
 }
 
 }  // namespace geoloc

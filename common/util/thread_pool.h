@@ -3,13 +3,16 @@
 // keyframes go through one SerialQueue so they are processed in order.
 //
 // Fairness: a SerialQueue runs ONE task per turn and then queues its next turn, so busy queues
-// take turns instead of one holding a worker while it stays non-empty (with 2 workers, 2
-// flat-out sessions used to starve 48 others). Turns are ordered by how much worker time each
-// queue has used (start-time fair queuing): the waiting turn of the queue with the least used
-// time runs first, and a queue that becomes busy again starts at the pool's current virtual time
-// (no credit hoarded while idle). A 1 Hz drone that uses a few per cent of a worker therefore
-// goes ahead of flat-out sessions instead of waiting a whole round behind them. Plain tasks
-// (Submit / TrySubmit) are queued at the current virtual time, ahead of queues that used more.
+// take turns (round-robin) instead of one holding a worker while it stays non-empty (with 2
+// workers, 2 flat-out sessions used to starve 48 others). Each queue counts its turns (its
+// virtual time), floored at the pool's virtual time whenever a turn is queued, so a queue that
+// was idle or starved joins the current round and never runs a burst of saved-up turns.
+// Priority classes come first: a waiting turn of class 0 always runs before one of class 1
+// (the server puts keyframes that arrived ahead of their capture clock, i.e. a recording
+// replayed faster than real time, in class 1, behind real-time drones). Round-robin by turns,
+// not by worker time: measured with 50 flat-out sessions beside a 1 Hz drone, charging worker
+// time pushed the drone (whose turns run the engines) behind the others' cheap degraded turns.
+// Plain tasks (Submit / TrySubmit) are class 0 at the pool's current virtual time.
 #pragma once
 
 #include <chrono>
@@ -19,6 +22,7 @@
 #include <deque>
 #include <functional>
 #include <map>
+#include <tuple>
 #include <memory>
 #include <mutex>
 #include <thread>
@@ -53,10 +57,11 @@ class ThreadPool {
   size_t num_threads() const { return workers_.size(); }
   size_t queued() const;
 
-  // For SerialQueue: queues `task` at virtual time `key` (smaller runs first, ties in
-  // submission order); `bounded` refuses beyond max_queued as TrySubmit does.
-  bool SubmitAt(double key, std::function<void()> task, bool bounded);
-  // The key of the latest task started (non-decreasing): where a newly busy queue starts.
+  // For SerialQueue: queues `task` in `priority_class` (0 first) at virtual time `key`
+  // (smaller first, ties in submission order); `bounded` refuses beyond max_queued as
+  // TrySubmit does.
+  bool SubmitAt(int priority_class, double key, std::function<void()> task, bool bounded);
+  // The largest key of a task started so far (non-decreasing).
   double virtual_now() const;
 
  private:
@@ -64,8 +69,8 @@ class ThreadPool {
   mutable std::mutex mutex_;
   std::condition_variable cv_;
   std::condition_variable idle_cv_;
-  // (virtual time, submission number) -> task.
-  std::map<std::pair<double, uint64_t>, std::function<void()>> tasks_;
+  // (priority class, virtual time, submission number) -> task.
+  std::map<std::tuple<int, double, uint64_t>, std::function<void()>> tasks_;
   uint64_t next_seq_ = 0;
   double virtual_now_ = 0;
   std::vector<std::thread> workers_;
@@ -83,21 +88,23 @@ class SerialQueue : public std::enable_shared_from_this<SerialQueue> {
   // max_inflight_keyframes), so a unary flood filling the pool cannot refuse a session's work.
   static std::shared_ptr<SerialQueue> Create(ThreadPool* pool, bool bounded = true);
   // Queues a task behind this queue's earlier tasks; false when the pool refuses (overload, or
-  // stopping).
-  bool Submit(std::function<void()> task);
+  // stopping). The queue's turn takes the priority class of the task at its head.
+  bool Submit(std::function<void()> task, int priority_class = 0);
   // Tasks accepted and not yet started.
   size_t pending() const;
 
  private:
   SerialQueue(ThreadPool* pool, bool bounded) : pool_(pool), bounded_(bounded) {}
-  // Runs one task, adds its run time to used_s_, then queues the next turn if more are waiting.
+  // Runs one task, counts the turn, then queues the next turn if more are waiting.
   void RunOne();
+  // Queues the turn of the task at the head (mutex_ held).
+  bool QueueTurnLocked(bool bounded);
   ThreadPool* pool_;
   const bool bounded_;
   mutable std::mutex mutex_;
-  std::deque<std::function<void()>> tasks_;
+  std::deque<std::pair<int, std::function<void()>>> tasks_;  // (priority class, task)
   bool active_ = false;  // a turn is queued or running
-  double used_s_ = 0;    // virtual time: worker seconds used, floored at activation
+  double turns_ = 0;     // virtual time: turns taken, floored at the pool's when queued
 };
 
 }  // namespace geoloc

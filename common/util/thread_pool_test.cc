@@ -87,22 +87,23 @@ TEST(SerialQueue, BusyQueuesTakeTurns) {
   EXPECT_LE(at, 1) << "the late queue waited for " << at << " tasks of the busy one";
 }
 
-// Turns go by worker time used: with one worker, 5 flat-out queues whose tasks take 20 ms each
-// and a light queue that submits one 1 ms task every 30 ms: each light task waits at most for
-// the turn already running (not a whole round of 5), and the flat-out queues share the rest
-// evenly.
-TEST(SerialQueue, TheQueueThatUsedLeastGoesFirst) {
+// Priority classes: with one worker, 5 flat-out queues in class 1 (20 ms tasks) and a light
+// class-0 queue that submits one 1 ms task every 30 ms: each light task waits at most for the
+// turn already running (not a round of 5), and the class-1 queues share the rest evenly.
+TEST(SerialQueue, ClassZeroGoesAheadAndClassOneSharesTheRest) {
   ThreadPool pool(1, 10000);
   constexpr int kHeavy = 5;
   std::vector<std::shared_ptr<SerialQueue>> heavy;
   std::vector<std::atomic<int>> heavy_runs(kHeavy);
   std::atomic<bool> stop{false};
   std::function<void(int)> feed = [&](int q) {
-    heavy[q]->Submit([&, q] {
-      std::this_thread::sleep_for(std::chrono::milliseconds(20));
-      ++heavy_runs[q];
-      if (!stop.load()) feed(q);  // always one more queued: flat out
-    });
+    heavy[q]->Submit(
+        [&, q] {
+          std::this_thread::sleep_for(std::chrono::milliseconds(20));
+          ++heavy_runs[q];
+          if (!stop.load()) feed(q);  // always one more queued: flat out
+        },
+        /*priority_class=*/1);
   };
   for (int q = 0; q < kHeavy; ++q) heavy.push_back(SerialQueue::Create(&pool, false));
   for (int q = 0; q < kHeavy; ++q) feed(q);
@@ -130,7 +131,7 @@ TEST(SerialQueue, TheQueueThatUsedLeastGoesFirst) {
   stop = true;
   pool.WaitIdle();
   std::sort(waits_ms.begin(), waits_ms.end());
-  // Round-robin would make it wait behind up to 5 heavy turns (100 ms); fair queuing behind the
+  // In one class it would wait behind up to 5 heavy turns (100 ms); ahead of them, behind the
   // one running (20 ms). 60 ms leaves room for a loaded machine.
   EXPECT_LT(waits_ms[waits_ms.size() - 2], 60) << "second-worst wait of the light queue";
   int fewest = heavy_runs[0], most = heavy_runs[0];
@@ -138,7 +139,55 @@ TEST(SerialQueue, TheQueueThatUsedLeastGoesFirst) {
     fewest = std::min(fewest, r.load());
     most = std::max(most, r.load());
   }
-  EXPECT_LE(most - fewest, 2) << "the flat-out queues shared the worker unevenly";
+  EXPECT_LE(most - fewest, 2) << "the class-1 queues shared the worker unevenly";
+}
+
+// A queue starved in class 1 (it ran no turn while class 0 kept the worker) joins the current
+// round when it is served again: it does not run a burst of saved-up turns ahead of a queue
+// that kept taking turns.
+TEST(SerialQueue, AStarvedQueueJoinsTheRoundWithoutABurst) {
+  ThreadPool pool(1, 10000);
+  auto steady = SerialQueue::Create(&pool, false);
+  auto starved = SerialQueue::Create(&pool, false);
+  std::mutex mutex;
+  std::vector<char> order;
+  auto note = [&](char c) {
+    std::lock_guard<std::mutex> lock(mutex);
+    order.push_back(c);
+  };
+  std::promise<void> gate;
+  std::shared_future<void> open = gate.get_future().share();
+  ASSERT_TRUE(steady->Submit([open] { open.wait(); }));  // holds the worker while we queue
+  for (int i = 0; i < 50; ++i) ASSERT_TRUE(steady->Submit([&] { note('s'); }));
+  for (int i = 0; i < 10; ++i) ASSERT_TRUE(starved->Submit([&] { note('x'); }));
+  gate.set_value();
+  pool.WaitIdle();
+  ASSERT_EQ(order.size(), 60u);
+  // Both joined at virtual time 0: strictly alternating while both have work.
+  int longest_x_run = 0, run = 0;
+  for (char c : order) {
+    run = c == 'x' ? run + 1 : 0;
+    longest_x_run = std::max(longest_x_run, run);
+  }
+  EXPECT_LE(longest_x_run, 1);
+  // Now the steady queue has taken ~55 turns; a queue that was idle meanwhile starts at the
+  // pool's virtual time, so it alternates with the steady one instead of running 10 in a row.
+  order.clear();
+  std::promise<void> gate2;
+  std::shared_future<void> open2 = gate2.get_future().share();
+  ASSERT_TRUE(steady->Submit([open2] { open2.wait(); }));
+  for (int i = 0; i < 10; ++i) ASSERT_TRUE(steady->Submit([&] { note('s'); }));
+  auto fresh = SerialQueue::Create(&pool, false);
+  for (int i = 0; i < 10; ++i) ASSERT_TRUE(fresh->Submit([&] { note('x'); }));
+  gate2.set_value();
+  pool.WaitIdle();
+  longest_x_run = 0;
+  run = 0;
+  for (char c : order) {
+    run = c == 'x' ? run + 1 : 0;
+    longest_x_run = std::max(longest_x_run, run);
+  }
+  EXPECT_LE(longest_x_run, 2) << "a fresh queue ran a burst ahead of the steady one";
 }
 
 // An unbounded queue is admitted while the pool queue is full; a bounded one is refused.
