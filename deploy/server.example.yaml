@@ -53,6 +53,10 @@ admission:
   idle_timeout_s: 60
   # A keyframe that waited longer for its turn is answered fusion-only, marked degraded (engines skipped); 0 = never
   max_queue_wait_ms: 1000
+  # A real-time keyframe whose lateness against its capture clock plus the session's expected engine time passes this is answered fusion-only, marked degraded; 0 = off
+  pose_deadline_ms: 800
+  # Threads that validate, persist and ack keyframes ahead of the engines' turns
+  ingest_threads: 2
   # A resume token expires this long after its session's last keyframe, seconds
   resume_ttl_s: 86400
   # HTTP/2 streams per client connection (SETTINGS_MAX_CONCURRENT_STREAMS)
@@ -328,6 +332,8 @@ ortho:
   max_reference_features: 60000
   # Decoded tiles kept in the LRU cache
   cache_tiles: 128
+  # And at most this many MiB of decoded tiles, least recently used evicted first (0: no byte cap)
+  cache_mib: 1024
   # Ground height without DEM and without AGL (ENU up)
   flat_ground_up_m: 0
   # Floor of the covariance's pixel sigma

@@ -382,6 +382,13 @@ std::vector<ServerOption> BuildOptionList() {
   GEOLOC_OPTION(r, fusion.changed_pose_threshold_deg, "... or this rotation");
   GEOLOC_OPTION(r, fusion.use_gnss, "GNSS as absolute priors (robust loss)");
   GEOLOC_OPTION(r, fusion.use_height, "Height observations as vertical priors (robust loss)");
+  GEOLOC_OPTION(r, fusion.altitude.use_barometric, "Fuse AltitudeObservation barometric heights");
+  GEOLOC_OPTION(r, fusion.altitude.barometric_sigma_m, "Barometric height 1-sigma (noise + offset), m");
+  GEOLOC_OPTION(r, fusion.altitude.use_agl, "Fuse AltitudeObservation AGL over the map's DEM");
+  GEOLOC_OPTION(r, fusion.altitude.agl_sigma_m, "AGL (rangefinder) 1-sigma, m");
+  GEOLOC_OPTION(r, fusion.altitude.dem_sigma_m, "DEM height 1-sigma under an AGL, m");
+  GEOLOC_OPTION(r, fusion.altitude.agl_motion_sigma_m,
+                "AGL without GNSS: horizontal sigma of one step since the newest pose, m");
   GEOLOC_OPTION(r, fusion.initialize_from_gnss, "GNSS may initialise a segment without fixes");
   GEOLOC_OPTION(r, fusion.use_attitude, "IMU tilt (and yaw if given) priors");
   GEOLOC_OPTION(r, fusion.gnss_full_optimization_interval,

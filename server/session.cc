@@ -289,7 +289,8 @@ std::vector<v1::FlightUpdate> Session::AnswerKeyframe(const v1::Keyframe& keyfra
 
 v1::KeyframePose Session::EstimatePose(const v1::Keyframe& keyframe, const KeyframeTurn& turn) {
   const std::optional<engine::CameraAttitudePrior> attitude = SensorAttitude(keyframe);
-  KeyframeInput input = ToKeyframeInput(*map_, keyframe);
+  KeyframeInput input =
+      ToKeyframeInput(*map_, keyframe, options_.fusion.altitude, fusion_->LatestPose());
   if (attitude) input.attitude = ToAttitudeObservation(*attitude);
   const auto fusion_begin = std::chrono::steady_clock::now();
   auto fused = fusion_->AddKeyframe(input);

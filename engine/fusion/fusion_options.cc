@@ -37,6 +37,14 @@ absl::Status PaperScaleOptions::Validate() const {
   return absl::OkStatus();
 }
 
+absl::Status AltitudeInputOptions::Validate() const {
+  GEOLOC_RETURN_IF_ERROR(Positive("altitude.barometric_sigma_m", barometric_sigma_m));
+  GEOLOC_RETURN_IF_ERROR(Positive("altitude.agl_sigma_m", agl_sigma_m));
+  GEOLOC_RETURN_IF_ERROR(Positive("altitude.dem_sigma_m", dem_sigma_m));
+  GEOLOC_RETURN_IF_ERROR(NonNegative("altitude.agl_motion_sigma_m", agl_motion_sigma_m));
+  return absl::OkStatus();
+}
+
 absl::Status FusionOptions::Validate() const {
   if (robust_loss != RobustLoss::kNone) {
     GEOLOC_RETURN_IF_ERROR(Positive("robust_loss_scale", robust_loss_scale));
@@ -98,6 +106,7 @@ absl::Status FusionOptions::Validate() const {
   GEOLOC_RETURN_IF_ERROR(Positive("bridge_rotation_sigma_deg", bridge_rotation_sigma_deg));
   GEOLOC_RETURN_IF_ERROR(Positive("localized_max_time_from_fix_s", localized_max_time_from_fix_s));
   GEOLOC_RETURN_IF_ERROR(Positive("localized_max_sigma_m", localized_max_sigma_m));
+  GEOLOC_RETURN_IF_ERROR(altitude.Validate());
   return paper.Validate();
 }
 

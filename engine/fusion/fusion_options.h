@@ -30,6 +30,30 @@ struct PaperScaleOptions {
   absl::Status Validate() const;
 };
 
+// How the server turns a keyframe's wire AltitudeObservation into the fusion's HeightObservation
+// (server/pose_convert.cc). The barometric height is WGS84 ellipsoidal by the protocol (the
+// client applies its geoid / take-off calibration); the AGL (rangefinder, vertical) is added
+// to the map's DEM height under the current estimate (the keyframe's GNSS, else the newest
+// fused pose), and only where the map has a DEM there. The fused sigma is
+//   barometric:  barometric_sigma_m
+//   AGL:         sqrt(agl_sigma_m^2 + dem_sigma_m^2 + (slope * horizontal sigma)^2)
+// with the DEM slope at that place and the horizontal sigma of the place (GNSS sigma, else the
+// fused pose's, plus agl_motion_sigma_m for the step since). With both, both are fused.
+struct AltitudeInputOptions {
+  bool use_barometric = true;
+  // Barometer against the ellipsoid after the client's calibration: a few decimetres of noise
+  // plus a slowly drifting offset (weather, about 1 m per hour); 1.5 m covers both, and keeps
+  // a biased GNSS height (3 m sigma) from pulling the vertical.
+  double barometric_sigma_m = 1.5;
+  bool use_agl = true;
+  double agl_sigma_m = 0.3;  // rangefinder noise
+  double dem_sigma_m = 1.0;  // DEM height error (SRTM-class terrain DEMs: metres)
+  // Horizontal uncertainty of the newest fused pose as the place of this keyframe (it is the
+  // previous keyframe's): about one keyframe step.
+  double agl_motion_sigma_m = 5;
+  absl::Status Validate() const;
+};
+
 struct FusionOptions {
   FusionMethod method = FusionMethod::kPoseGraph;
   VoEdgeModel vo_edge_model = VoEdgeModel::kSim3;
@@ -106,6 +130,7 @@ struct FusionOptions {
   double localized_max_sigma_m = 10;
 
   PaperScaleOptions paper;
+  AltitudeInputOptions altitude;  // wire altitude -> height priors (server side)
 
   absl::Status Validate() const;
 };

@@ -7,6 +7,7 @@
 // Run: ctest --test-dir build -R fusion/live -V
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -90,6 +91,39 @@ absl::StatusOr<SyntheticFlight> KittiWithGnss(int denial_first, double denial_m)
   return flight;
 }
 
+// Live / smoothed error split into along-track, cross-track (horizontal, against the true
+// direction of travel) and vertical RMSE, over posed keyframes [first, last).
+struct Decomposed {
+  double along = 0, cross = 0, up = 0, total = 0;
+  int n = 0;
+};
+Decomposed Decompose(const SyntheticFlight& flight, const std::vector<FusedPose>& poses,
+                     int first = 0, int last = -1) {
+  Decomposed d;
+  if (last < 0) last = static_cast<int>(poses.size());
+  for (int k = std::max(1, first); k + 1 < last; ++k) {
+    if (poses[k].state == PoseState::kNotInitialized) continue;
+    const Eigen::Vector3d e = poses[k].enu_from_cam.translation - flight.enu_from_cam[k].translation;
+    Eigen::Vector3d dir =
+        flight.enu_from_cam[k + 1].translation - flight.enu_from_cam[k - 1].translation;
+    dir.z() = 0;
+    if (dir.norm() < 1e-3) continue;
+    dir.normalize();
+    d.along += std::pow(e.dot(dir), 2);
+    d.cross += std::pow(e.dot(Eigen::Vector3d(-dir.y(), dir.x(), 0)), 2);
+    d.up += e.z() * e.z();
+    d.total += e.squaredNorm();
+    ++d.n;
+  }
+  for (double* v : {&d.along, &d.cross, &d.up, &d.total}) *v = std::sqrt(*v / std::max(1, d.n));
+  return d;
+}
+
+void PrintDecomposed(const std::string& name, const Decomposed& d) {
+  std::printf("  %-40s %5.2f m (along %5.2f, cross %5.2f, up %5.2f) over %d\n", name.c_str(),
+              d.total, d.along, d.cross, d.up, d.n);
+}
+
 TEST(LiveFusion, Kitti09GnssEveryThirdKeyframe) {
   absl::StatusOr<SyntheticFlight> flight = KittiWithGnss(-1, 0);
   if (!flight.ok()) GTEST_SKIP() << flight.status();
@@ -107,6 +141,8 @@ TEST(LiveFusion, Kitti09GnssEveryThirdKeyframe) {
   const int different = CountDifferentLive(slow, fast);
   std::printf("live answers that differ between the two replays: %d of %zu\n", different,
               slow.live.size());
+  PrintDecomposed("live (after keyframe 50)", Decompose(*flight, slow.live, 50));
+  PrintDecomposed("smoothed (after keyframe 50)", Decompose(*flight, slow.final, 50));
   // Issue 10's goals (live <= 0.7 m, smoothed <= 0.5 m) are NOT met: measured 1.51 m live /
   // 0.79 m smoothed with the learnt scale-walk rate (1.69 / 0.87 before). The live answer equals
   // the causal batch optimum of the same model (checked offline: 1.62 vs 1.62 m before the
@@ -266,6 +302,63 @@ TEST(LiveFusion, StraightStartWithoutGravityAnswersThePosition) {
   // The position is answered; the covariance stays honest on the straight.
   const ConsistencyStats c = ComputeConsistency(flight, r.live, 20, straight);
   ExpectAtLeast("straight_no_gravity_live_coverage95", c.coverage_95, 0.9);  // measured 1.00
+}
+
+
+
+// Where KITTI 09's live error comes from (issue 10, the live <= 0.7 m / smoothed <= 0.5 m goals):
+// with near-exact GNSS (0.05 m, every third keyframe) the errors left are the monocular VO's
+// own. In the first 600 keyframes they are centimetres; from about keyframe 860 on the VO
+// estimate stutters (step lengths of about 1.4x, 1.4x, 0.15x the true 1.44 m step, repeating),
+// a frame-level along-track jitter of up to ~0.8 m that a chain model without a velocity state
+// cannot separate from real motion: it bounds the along-track error of any answer, live or
+// smoothed, from below.
+TEST(LiveFusion, Kitti09VoStutterBoundsTheAlongTrackError) {
+  absl::StatusOr<SyntheticFlight> flight = KittiWithGnss(-1, 0);
+  if (!flight.ok()) GTEST_SKIP() << flight.status();
+  const int n = static_cast<int>(flight->keyframes.size());
+  // Share of VO steps off the true step by more than 50 % (local true scale), per half.
+  auto stutter = [&](int first, int last) {
+    int off = 0, count = 0;
+    for (int k = std::max(1, first); k < last; ++k) {
+      const double g =
+          (flight->enu_from_cam[k].translation - flight->enu_from_cam[k - 1].translation).norm();
+      const double v = (flight->keyframes[k].vo_from_cam.translation -
+                        flight->keyframes[k - 1].vo_from_cam.translation)
+                           .norm() *
+                       flight->true_metric_scale[k];
+      if (g < 0.3) continue;
+      ++count;
+      off += std::abs(std::log(v / g)) > std::log(1.5);
+    }
+    return static_cast<double>(off) / std::max(1, count);
+  };
+  GnssOptions exact;
+  exact.every_n = 3;
+  exact.horizontal_sigma_m = exact.vertical_sigma_m = 0.05;
+  SimulateGnss(exact, 9, &*flight);
+  RunOptions run;
+  run.optimize_every = 1;
+  const RunResult r = RunFlight(*flight, FusionOptions(), run);
+  std::printf("\nKITTI 09, GNSS 0.05 m every third keyframe: the VO's own error\n");
+  const Decomposed live_first = Decompose(*flight, r.live, 50, 600);
+  const Decomposed live_last = Decompose(*flight, r.live, n - 500);
+  const Decomposed smoothed_all = Decompose(*flight, r.final);
+  PrintDecomposed("live, keyframes 50-599", live_first);
+  PrintDecomposed("live, last 500 keyframes", live_last);
+  PrintDecomposed("live, all", Decompose(*flight, r.live));
+  PrintDecomposed("smoothed, last 500 keyframes", Decompose(*flight, r.final, n - 500));
+  PrintDecomposed("smoothed, all", smoothed_all);
+  const double stutter_first = stutter(0, 800), stutter_last = stutter(n - 500, n);
+  std::printf("  VO steps off the true step by > 50 %%: %.1f %% of keyframes 0-799, %.1f %% of "
+              "the last 500\n",
+              100 * stutter_first, 100 * stutter_last);
+  // Measured: live 0.10 m (keyframes 50-599) and 0.75 m along-track (last 500), smoothed
+  // 0.43 m over all (0.47 m live); steps off by > 50 %: 1.5 % vs 34 %. Bounds about 1.5x / 0.7x.
+  ExpectAtMost("kitti09_exact_gnss_live_first_rmse_m", live_first.total, 0.15);
+  ExpectAtLeast("kitti09_exact_gnss_live_last_along_m", live_last.along, 0.5);
+  ExpectAtLeast("kitti09_exact_gnss_smoothed_rmse_m", smoothed_all.total, 0.3);
+  EXPECT_GT(stutter_last, 5 * stutter_first);
 }
 
 }  // namespace

@@ -57,3 +57,9 @@ geoloc_add_test(NAME integration/marker_session_flight SRCS marker_session_fligh
 if(TARGET test_integration_marker_session_flight)  # absent with GEOLOC_BUILD_TESTS=OFF
   add_dependencies(test_integration_marker_session_flight ${integration_bins})
 endif()
+geoloc_add_test(NAME integration/altitude_fusion SRCS altitude_fusion_test.cc
+  LINK_LIBS geoloc::integration_testing geoloc::testing geoloc::db geoloc::geo
+  LABELS integration process)
+if(TARGET test_integration_altitude_fusion)  # absent with GEOLOC_BUILD_TESTS=OFF
+  add_dependencies(test_integration_altitude_fusion geoloc-server geoloc-map)
+endif()
