@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "absl/strings/ascii.h"
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
 #include "common/util/csv.h"
@@ -138,6 +139,55 @@ absl::StatusOr<std::vector<EstimatedPose>> LoadPoses(const std::string& path) {
     poses.push_back(pose);
   }
   return poses;
+}
+
+absl::StatusOr<std::vector<double>> LoadGnssTimes(const std::string& path) {
+  GEOLOC_ASSIGN_OR_RETURN(const CsvTable t, ReadTable(path));
+  std::vector<double> times;
+  for (size_t row = 0; row < t.num_rows(); ++row) {
+    const std::optional<double> time = Number(t, row, "t");
+    if (!time) return absl::InvalidArgumentError(absl::StrCat(path, ": row ", row + 1, " has no t"));
+    times.push_back(*time);
+  }
+  std::sort(times.begin(), times.end());
+  return times;
+}
+
+std::vector<std::pair<double, double>> GnssDenialStretches(const std::vector<TruthPose>& truth,
+                                                           const std::vector<double>& gnss_times) {
+  std::vector<std::pair<double, double>> stretches;
+  if (truth.size() < 2 || gnss_times.size() < 2) return stretches;
+  // Distance flown at each truth pose, then at any time by linear interpolation.
+  const LocalFrame frame(truth.front().position);
+  std::vector<double> t(truth.size()), d(truth.size(), 0.0);
+  Eigen::Vector3d previous = frame.ToEnu(truth.front().position);
+  for (size_t i = 0; i < truth.size(); ++i) {
+    const Eigen::Vector3d here = frame.ToEnu(truth[i].position);
+    t[i] = truth[i].t;
+    if (i > 0) d[i] = d[i - 1] + (here - previous).norm();
+    previous = here;
+  }
+  auto distance_at = [&](double time) {
+    if (time <= t.front()) return d.front();
+    if (time >= t.back()) return d.back();
+    const size_t k = std::upper_bound(t.begin(), t.end(), time) - t.begin();
+    const double f = t[k] > t[k - 1] ? (time - t[k - 1]) / (t[k] - t[k - 1]) : 0;
+    return d[k - 1] + f * (d[k] - d[k - 1]);
+  };
+  std::vector<double> gaps;
+  for (size_t i = 1; i < gnss_times.size(); ++i) gaps.push_back(gnss_times[i] - gnss_times[i - 1]);
+  std::vector<double> sorted = gaps;
+  std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+  const double min_gap_s = std::max(5.0, 5 * sorted[sorted.size() / 2]);
+  for (size_t i = 0; i < gaps.size(); ++i) {
+    if (gaps[i] > min_gap_s) {
+      stretches.emplace_back(distance_at(gnss_times[i]), distance_at(gnss_times[i + 1]));
+    }
+  }
+  if (t.back() - gnss_times.back() > min_gap_s) {  // denied to the end
+    stretches.emplace_back(distance_at(gnss_times.back()), d.back());
+  }
+  return stretches;
 }
 
 absl::StatusOr<std::vector<VoSample>> LoadVo(const std::string& path) {
@@ -403,6 +453,8 @@ absl::StatusOr<EvalInputs> LoadEvalInputs(const std::string& truth_dir,
   LoadOptional(markers_truth, "marker truth, marker RMSE", LoadTruthMarkers, in.truth_markers,
                in.notes);
   LoadOptional((truth / "vo.csv").string(), "true VO scale, scale error", LoadVo, in.vo, in.notes);
+  LoadOptional((truth / "gnss.csv").string(), "GNSS denial stretches in the error plot",
+               LoadGnssTimes, in.gnss_times, in.notes);
 
   LoadOptional((results / "poses.csv").string(), "fused trajectory metrics", LoadPoses,
                in.fused_poses, in.notes);

@@ -108,6 +108,7 @@ struct EvalInputs {
   std::optional<std::vector<TruthTrackSample>> truth_tracks;
   std::optional<std::vector<TruthMarker>> truth_markers;
   std::optional<std::vector<VoSample>> vo;
+  std::optional<std::vector<double>> gnss_times;  // the flight's gnss.csv fix times (column t)
   std::vector<std::string> ortho_paths;  // GeoTIFFs for the plot background
 
   std::optional<std::vector<EstimatedPose>> fused_poses;  // poses.csv
@@ -133,5 +134,14 @@ absl::StatusOr<std::vector<TruthPose>> LoadGroundTruth(const std::string& path);
 absl::StatusOr<std::vector<EstimatedPose>> LoadPoses(const std::string& path);
 absl::StatusOr<std::vector<VoSample>> LoadVo(const std::string& path);
 absl::StatusOr<std::vector<PlaceRecognitionRow>> LoadPlaceRecognition(const std::string& path);
+// The `t` column of a flight's gnss.csv, sorted.
+absl::StatusOr<std::vector<double>> LoadGnssTimes(const std::string& path);
+
+// GNSS denial stretches as ranges of distance flown (m): gaps between consecutive fixes longer
+// than 5x the median fix interval (and at least 5 s), from the last fix before to the first
+// after (or the end of the flight), the distance taken along the true path. Empty without
+// fixes or truth.
+std::vector<std::pair<double, double>> GnssDenialStretches(const std::vector<TruthPose>& truth,
+                                                           const std::vector<double>& gnss_times);
 
 }  // namespace geoloc::eval

@@ -131,7 +131,10 @@ absl::StatusOr<EvalResult> RunEvaluation(const EvalOptions& options) {
     std::vector<ErrorPlotSeries> series;
     if (r.fused) series.push_back({"fused", r.fused->records, true});
     if (r.live) series.push_back({"live", r.live->records, false});
-    const ErrorPlot error_plot = PlotErrorOverDistance(series);
+    const ErrorPlot error_plot = PlotErrorOverDistance(
+        series, 1200, 600,
+        r.inputs.gnss_times ? GnssDenialStretches(r.inputs.truth_poses, *r.inputs.gnss_times)
+                            : std::vector<std::pair<double, double>>{});
     GEOLOC_RETURN_IF_ERROR(WritePng((out / "error_over_distance.png").string(), error_plot.image));
     r.written.push_back((out / "error_over_distance.png").string());
   }

@@ -263,7 +263,8 @@ cv::Point ErrorPlot::ToPixel(double distance_m, double error_m) const {
 }
 
 ErrorPlot PlotErrorOverDistance(const std::vector<ErrorPlotSeries>& series, int width_px,
-                                int height_px) {
+                                int height_px,
+                                const std::vector<std::pair<double, double>>& shaded) {
   ErrorPlot plot;
   plot.image = cv::Mat(height_px, width_px, CV_8UC3, kWhite);
   plot.plot_area = cv::Rect(80, 50, width_px - 80 - 230, height_px - 110);  // legend on the right
@@ -287,6 +288,11 @@ ErrorPlot PlotErrorOverDistance(const std::vector<ErrorPlotSeries>& series, int 
   cv::Mat& img = plot.image;
   const cv::Rect& a = plot.plot_area;
   const bool km = plot.max_distance_m >= 5000;
+  for (const auto& [from_m, to_m] : shaded) {  // behind the grid and the series
+    const int x0 = std::clamp(plot.ToPixel(from_m, 0).x, a.x, a.x + a.width);
+    const int x1 = std::clamp(plot.ToPixel(to_m, 0).x, a.x, a.x + a.width);
+    if (x1 > x0) cv::rectangle(img, cv::Rect(x0, a.y, x1 - x0, a.height), kDeniedColour, cv::FILLED);
+  }
   for (double x = 0; x <= plot.max_distance_m + 1e-9; x += x_step) {
     const cv::Point p = plot.ToPixel(x, 0);
     cv::line(img, {p.x, a.y}, {p.x, a.y + a.height}, cv::Scalar(225, 225, 225), 1);
@@ -344,7 +350,9 @@ ErrorPlot PlotErrorOverDistance(const std::vector<ErrorPlotSeries>& series, int 
     const auto& e = entries[&s];
     legend.insert(legend.end(), e.begin(), e.end());
   }
-  if (legend.empty()) {
+  const bool any_series = !legend.empty();
+  if (!shaded.empty()) legend.push_back({Symbol::kSquare, kDeniedColour, "GNSS denied"});
+  if (!any_series) {
     Text(img, "n/a (no keyframe with a position and ground truth)", {a.x + 40, a.y + a.height / 2},
          0.7);
   }

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -20,6 +21,7 @@ namespace geoloc::eval {
 inline const cv::Scalar kTruthColour(40, 200, 40);
 inline const cv::Scalar kLocalizedColour(230, 110, 20);
 inline const cv::Scalar kPredictedColour(0, 140, 255);
+inline const cv::Scalar kDeniedColour(250, 228, 200);  // GNSS-denial bands (light blue)
 inline const cv::Scalar kOtherColour(150, 150, 150);
 inline const cv::Scalar kObjectTruthColour(0, 230, 255);
 inline const cv::Scalar kObjectEstimateColour(40, 40, 230);
@@ -62,8 +64,11 @@ struct ErrorPlot {
   cv::Point ToPixel(double distance_m, double error_m) const;
 };
 
+// `shaded` distance ranges (m) are drawn as grey bands behind the series, labelled "GNSS denied"
+// in the legend (GnssDenialStretches).
 ErrorPlot PlotErrorOverDistance(const std::vector<ErrorPlotSeries>& series, int width_px = 1200,
-                                int height_px = 600);
+                                int height_px = 600,
+                                const std::vector<std::pair<double, double>>& shaded = {});
 
 // cv::imwrite with error handling; INTERNAL when OpenCV cannot write the file.
 absl::Status WritePng(const std::string& path, const cv::Mat& image);

@@ -1,6 +1,7 @@
 // Plots: sizes, a known point's pixel colour, the orthophoto background georeferenced through
 // GDAL (a two-colour GeoTIFF split at the origin's UTM easting), PNG written and read back.
 #include "tests/eval/plots.h"
+#include "tests/eval/eval_inputs.h"
 
 #include <cmath>
 
@@ -125,7 +126,12 @@ TEST(PlotsTest, ErrorPlotDrawsPointsAndWritesPng) {
   r.distance_flown_m = 250;
   r.horizontal_m = 2;
   fused.records.push_back(r);
-  const ErrorPlot plot = PlotErrorOverDistance({fused}, 1200, 600);
+  const ErrorPlot plot = PlotErrorOverDistance({fused}, 1200, 600, {{150, 200}});
+  // The denial band is shaded behind the series, outside it the background stays white.
+  const cv::Point in_band = plot.ToPixel(175, 0.5 * plot.max_error_m + 0.37);
+  EXPECT_TRUE(NearColour(plot.image.at<cv::Vec3b>(in_band.y, in_band.x), kDeniedColour));
+  const cv::Point outside = plot.ToPixel(50, 0.5 * plot.max_error_m + 0.37);
+  EXPECT_FALSE(NearColour(plot.image.at<cv::Vec3b>(outside.y, outside.x), kDeniedColour));
   EXPECT_EQ(plot.image.cols, 1200);
   EXPECT_EQ(plot.image.rows, 600);
   const cv::Point p = plot.ToPixel(100, 5);
@@ -149,4 +155,34 @@ TEST(PlotsTest, NiceFloor) {
 }
 
 }  // namespace
+// Denial stretches: gaps between fixes over 5x the median interval (and 5 s), as distance flown
+// along the truth, and a denial that lasts to the end of the flight.
+TEST(GnssDenialStretches, GapsBecomeDistanceRanges) {
+  const LocalFrame frame(GeodeticPoint{47.0, 8.0, 500.0});
+  std::vector<TruthPose> truth;
+  for (int i = 0; i < 100; ++i) {  // 2 m/s east, one pose a second
+    TruthPose p;
+    p.seq = i + 1;
+    p.t = i;
+    p.position = frame.ToGeodetic(Eigen::Vector3d(2.0 * i, 0, 0));
+    truth.push_back(p);
+  }
+  std::vector<double> fixes;
+  for (int i = 0; i <= 90; ++i) {
+    if (i > 30 && i < 60) continue;  // denied between t = 30 and t = 60
+    fixes.push_back(i);
+  }
+  const auto stretches = GnssDenialStretches(truth, fixes);
+  ASSERT_EQ(stretches.size(), 2u);
+  EXPECT_NEAR(stretches[0].first, 60, 1e-3);
+  EXPECT_NEAR(stretches[0].second, 120, 1e-3);
+  EXPECT_NEAR(stretches[1].first, 180, 1e-3);  // last fix at t = 90 ...
+  EXPECT_NEAR(stretches[1].second, 198, 1e-3);  // ... to the end of the flight
+  // Fixes every third keyframe are not denial; no fixes at all: nothing to say.
+  std::vector<double> sparse;
+  for (int i = 0; i < 100; i += 3) sparse.push_back(i);
+  EXPECT_TRUE(GnssDenialStretches(truth, sparse).empty());
+  EXPECT_TRUE(GnssDenialStretches(truth, {}).empty());
+}
+
 }  // namespace geoloc::eval
