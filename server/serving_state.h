@@ -13,7 +13,6 @@
 #include "server/auth.h"
 #include "server/server_stats.h"
 
-
 namespace geoloc {
 
 struct ServingState {
