@@ -280,7 +280,9 @@ ortho:
   # Features per 1024^2 px of upsampled ortho
   upsampled_max_features: 16000
   # Upsampled-ortho feature cells cached; 0 = none
-  rendered_cache_cells: 96
+  rendered_cache_cells: 384
+  # Upsampled-ortho feature cells: at most this many MiB (0: no byte cap)
+  rendered_cache_mib: 256
   # Heading sigma above which the prior's yaw is not trusted for guided matching
   max_guided_yaw_sigma_deg: 10
   # Match guided by the prior

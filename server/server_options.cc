@@ -466,6 +466,8 @@ std::vector<ServerOption> BuildOptionList() {
   GEOLOC_OPTION(r, ortho.max_ortho_upsample, "Working resolution: largest ortho upsampling");
   GEOLOC_OPTION(r, ortho.upsampled_max_features, "Features per 1024^2 px of upsampled ortho");
   GEOLOC_OPTION(r, ortho.rendered_cache_cells, "Upsampled-ortho feature cells cached; 0 = none");
+  GEOLOC_OPTION(r, ortho.rendered_cache_mib,
+                "Upsampled-ortho feature cells: at most this many MiB (0: no byte cap)");
   GEOLOC_OPTION(r, ortho.max_guided_yaw_sigma_deg,
                 "Heading sigma above which the prior's yaw is not trusted for guided matching");
   GEOLOC_OPTION(r, ortho.guided_matching, "Match guided by the prior");

@@ -226,15 +226,26 @@ absl::StatusOr<Features> ExtractFeatures(const cv::Mat& image, const FeatureOpti
 cv::Mat MatchableDescriptors(const cv::Mat& descriptors, FeatureDetector detector, bool root_sift) {
   if (IsBinaryDetector(detector)) return descriptors;
   cv::Mat out;
-  descriptors.convertTo(out, CV_32F);
-  if (!root_sift) return out;
-  for (int r = 0; r < out.rows; ++r) {
-    float* row = out.ptr<float>(r);
-    double l1 = 0;
-    for (int c = 0; c < out.cols; ++c) l1 += std::abs(row[c]);
-    const double inv = l1 > 0 ? 1.0 / l1 : 0.0;
-    for (int c = 0; c < out.cols; ++c) row[c] = static_cast<float>(std::sqrt(row[c] * inv));
+  if (!root_sift || descriptors.empty()) {
+    descriptors.convertTo(out, CV_32F);
+    return out;
   }
+  // RootSIFT per row: float(sqrt(double(float(v)) / L1)). In doubles throughout (a float
+  // promotes exactly), the square roots taken by cv::sqrt's SIMD loop (IEEE, correctly
+  // rounded as std::sqrt), then rounded to float once: the same bits as the scalar loop, at a
+  // fraction of its cost (the query's and every gathered map row pass here per keyframe).
+  cv::Mat as_float, values;
+  descriptors.convertTo(as_float, CV_32F);
+  as_float.convertTo(values, CV_64F);
+  for (int r = 0; r < values.rows; ++r) {
+    double* row = values.ptr<double>(r);
+    double l1 = 0;
+    for (int c = 0; c < values.cols; ++c) l1 += std::abs(row[c]);
+    const double inv = l1 > 0 ? 1.0 / l1 : 0.0;
+    for (int c = 0; c < values.cols; ++c) row[c] *= inv;
+  }
+  cv::sqrt(values, values);
+  values.convertTo(out, CV_32F);
   return out;
 }
 

@@ -5,6 +5,9 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include <cmath>
+#include <cstring>
+
 #include "tests/testing/synthetic_texture.h"
 #include "gtest/gtest.h"
 
@@ -140,6 +143,49 @@ TEST(FeatureExtractorTest, RootSiftRowsHaveUnitL2Norm) {
   cv::Mat root = MatchableDescriptors(features->descriptors, FeatureDetector::kSift, true);
   ASSERT_EQ(root.type(), CV_32F);
   for (int r = 0; r < root.rows; ++r) EXPECT_NEAR(cv::norm(root.row(r)), 1.0, 1e-4);
+}
+
+// The SIMD RootSIFT equals the scalar definition bit for bit: 8-bit SIFT rows (random, all-zero,
+// a single non-zero bin) and float rows, and the plain float conversion without RootSIFT.
+TEST(FeatureExtractorTest, RootSiftMatchesTheScalarReferenceExactly) {
+  auto reference = [](const cv::Mat& descriptors) {
+    cv::Mat out;
+    descriptors.convertTo(out, CV_32F);
+    for (int r = 0; r < out.rows; ++r) {
+      float* row = out.ptr<float>(r);
+      double l1 = 0;
+      for (int c = 0; c < out.cols; ++c) l1 += std::abs(row[c]);
+      const double inv = l1 > 0 ? 1.0 / l1 : 0.0;
+      for (int c = 0; c < out.cols; ++c) row[c] = static_cast<float>(std::sqrt(row[c] * inv));
+    }
+    return out;
+  };
+  auto same_bits = [](const cv::Mat& a, const cv::Mat& b) {
+    if (a.size() != b.size() || a.type() != b.type()) return false;
+    for (int r = 0; r < a.rows; ++r) {
+      if (std::memcmp(a.ptr(r), b.ptr(r), a.cols * a.elemSize()) != 0) return false;
+    }
+    return true;
+  };
+  cv::RNG rng(14);
+  cv::Mat bytes(3001, 128, CV_8U);
+  rng.fill(bytes, cv::RNG::UNIFORM, 0, 256);
+  bytes.row(7).setTo(0);
+  bytes.row(8).setTo(0);
+  bytes.at<uchar>(8, 5) = 200;
+  cv::Mat root = MatchableDescriptors(bytes, FeatureDetector::kSift, true);
+  ASSERT_EQ(root.type(), CV_32F);
+  EXPECT_TRUE(same_bits(root, reference(bytes)));
+  EXPECT_EQ(root.at<float>(7, 0), 0.0f);
+  EXPECT_EQ(root.at<float>(8, 5), 1.0f);
+  cv::Mat floats(257, 128, CV_32F);
+  rng.fill(floats, cv::RNG::UNIFORM, 0.0, 300.0);
+  EXPECT_TRUE(same_bits(MatchableDescriptors(floats, FeatureDetector::kSift, true),
+                        reference(floats)));
+  cv::Mat plain;
+  bytes.convertTo(plain, CV_32F);
+  EXPECT_TRUE(same_bits(MatchableDescriptors(bytes, FeatureDetector::kSift, false), plain));
+  EXPECT_TRUE(MatchableDescriptors(cv::Mat(0, 128, CV_8U), FeatureDetector::kSift, true).empty());
 }
 
 }  // namespace

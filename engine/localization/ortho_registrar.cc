@@ -64,6 +64,7 @@ OrthoRegistrar::OrthoRegistrar(ReferenceStore* store, const LocalFrame& frame,
         r.features.max_features = std::max(
             1, static_cast<int>(options.upsampled_max_features * std::pow(r.cell_px / 1024.0, 2)));
         r.capacity_cells = options.rendered_cache_cells;
+        r.capacity_bytes = static_cast<size_t>(options.rendered_cache_mib) << 20;
         return r;
       }()) {}
 

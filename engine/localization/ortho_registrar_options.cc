@@ -58,6 +58,10 @@ absl::Status OrthoRegistrarOptions::Validate() const {
     return absl::InvalidArgumentError("min_inliers_guided must be >= 6 (PnP)");
   }
   if (rendered_cache_cells < 0) return absl::InvalidArgumentError("rendered_cache_cells < 0");
+  if (rendered_cache_mib < 0 || rendered_cache_mib > (1 << 20)) {
+    return absl::InvalidArgumentError(
+        "rendered_cache_mib must be in [0, 1048576] (0: no byte cap)");
+  }
   if (min_inliers < 6) return absl::InvalidArgumentError("min_inliers must be >= 6 (PnP)");
   if (!(max_log_nfa <= 0) || !std::isfinite(max_log_nfa)) {
     return absl::InvalidArgumentError(

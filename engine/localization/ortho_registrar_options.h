@@ -74,8 +74,11 @@ struct OrthoRegistrarOptions {
   double max_ortho_upsample = 4;
   int upsampled_max_features = 16000;  // per 1024 x 1024 rendered pixels
   // The upsampled ortho is rendered and its features extracted in 512 px cells, cached (LRU)
-  // so consecutive keyframes over the same ground reuse them; 0 = render every time.
-  int rendered_cache_cells = 96;
+  // so consecutive keyframes (and drones of a fleet) over the same ground reuse them; 0 = render
+  // every time. Cells keep 8-bit SIFT (about 0.45 MiB a cell on the simulator's ortho), so the
+  // byte cap usually binds first.
+  int rendered_cache_cells = 384;
+  int rendered_cache_mib = 256;  // and at most this many MiB of cells (0: no byte cap)
   // Heading sigma above which the prior's yaw is not trusted for guided matching (the
   // rectified view is then matched over the whole search region and the yaw verified by the
   // data; consumer gimbal yaw can be 180 degrees off).

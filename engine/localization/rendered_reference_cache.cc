@@ -1,8 +1,9 @@
 // RenderedReferenceCache (engine/localization/rendered_reference_cache.h). Cells are rendered
-// outside the lock (two threads may render the same cell once each; the first stored wins).
+// outside the lock; a caller that needs a cell another is rendering waits for that render.
 #include "engine/localization/rendered_reference_cache.h"
 
 #include <cmath>
+#include <exception>
 
 #include "absl/strings/str_cat.h"
 
@@ -36,18 +37,28 @@ uint64_t RenderedReferenceCache::hits() const {
   return hits_;
 }
 
-absl::StatusOr<std::shared_ptr<const ReferenceSet>> RenderedReferenceCache::Cell(
-    int level, int64_t ix, int64_t iy) const {
-  const Key key{level, ix, iy};
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    auto it = cells_.find(key);
-    if (it != cells_.end()) {
-      lru_.splice(lru_.begin(), lru_, it->second.second);
-      ++hits_;
-      return it->second.first;
-    }
-  }
+uint64_t RenderedReferenceCache::shared_renders() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return shared_renders_;
+}
+
+size_t RenderedReferenceCache::cached_cells() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return cells_.size();
+}
+
+size_t RenderedReferenceCache::cached_bytes() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return bytes_;
+}
+
+size_t RenderedReferenceCache::CellBytes(const ReferenceSet& set) {
+  return set.descriptors.total() * set.descriptors.elemSize() +
+         set.enu.size() * sizeof(Eigen::Vector2d) + sizeof(set);
+}
+
+RenderedReferenceCache::CellResult RenderedReferenceCache::RenderCell(int level, int64_t ix,
+                                                                      int64_t iy) const {
   const double gsd = GsdOfLevel(level);
   const double side = options_.cell_px * gsd, margin = options_.margin_px * gsd;
   const EnuBox core{ix * side, iy * side, (ix + 1) * side, (iy + 1) * side};
@@ -63,9 +74,13 @@ absl::StatusOr<std::shared_ptr<const ReferenceSet>> RenderedReferenceCache::Cell
     grid.max_north_m = rendered.max_north_m;
     grid.gsd_m = gsd;
     grid.width = grid.height = options_.cell_px + 2 * options_.margin_px;
+    // Without RootSIFT: SIFT rows come back as the detector's 8-bit values in floats, kept as
+    // 8-bit (exact); Gather makes them matchable.
     absl::StatusOr<ReferenceSet> all =
-        RenderedReference(*tiles, grid, options_.features, options_.root_sift);
+        RenderedReference(*tiles, grid, options_.features, /*root_sift=*/false);
     if (!all.ok()) return all.status();
+    cv::Mat compact = all->descriptors;
+    if (!compact.empty() && compact.depth() != CV_8U) compact.convertTo(compact, CV_8U);
     std::vector<int> keep;
     for (int i = 0; i < static_cast<int>(all->enu.size()); ++i) {
       const Eigen::Vector2d& e = all->enu[i];
@@ -75,25 +90,72 @@ absl::StatusOr<std::shared_ptr<const ReferenceSet>> RenderedReferenceCache::Cell
       }
     }
     set->enu.reserve(keep.size());
-    if (!keep.empty()) set->descriptors.create(static_cast<int>(keep.size()), all->descriptors.cols,
-                                               all->descriptors.type());
+    if (!keep.empty()) {
+      set->descriptors.create(static_cast<int>(keep.size()), compact.cols, compact.type());
+    }
     for (size_t k = 0; k < keep.size(); ++k) {
       set->enu.push_back(all->enu[keep[k]]);
-      all->descriptors.row(keep[k]).copyTo(set->descriptors.row(static_cast<int>(k)));
+      compact.row(keep[k]).copyTo(set->descriptors.row(static_cast<int>(k)));
     }
+  }
+  return std::shared_ptr<const ReferenceSet>(std::move(set));
+}
+
+RenderedReferenceCache::CellResult RenderedReferenceCache::Cell(int level, int64_t ix,
+                                                                int64_t iy) const {
+  const Key key{level, ix, iy};
+  std::shared_ptr<Pending> pending;
+  {
+    std::unique_lock<std::mutex> lock(mutex_);
+    auto it = cells_.find(key);
+    if (it != cells_.end()) {
+      lru_.splice(lru_.begin(), lru_, it->second.second);
+      ++hits_;
+      return it->second.first;
+    }
+    if (options_.capacity_cells > 0) {
+      auto p = pending_.find(key);
+      if (p != pending_.end()) {
+        // Another caller is rendering this cell: the same features, so wait for them.
+        const std::shared_ptr<Pending> other = p->second;
+        ++shared_renders_;
+        rendered_cv_.wait(lock, [&] { return other->ready; });
+        return other->result;
+      }
+      pending = std::make_shared<Pending>();
+      pending_.emplace(key, pending);
+    }
+  }
+  CellResult result = absl::InternalError("rendered reference cell failed");
+  try {
+    result = RenderCell(level, ix, iy);
+  } catch (const std::exception& e) {  // waiters must be woken whatever happens
+    result = absl::InternalError(absl::StrCat("rendered reference cell: ", e.what()));
   }
   std::lock_guard<std::mutex> lock(mutex_);
   ++renders_;
-  if (options_.capacity_cells == 0) return std::shared_ptr<const ReferenceSet>(set);
+  if (pending) {
+    pending->result = result;
+    pending->ready = true;
+    pending_.erase(key);
+    rendered_cv_.notify_all();
+  }
+  if (!result.ok() || options_.capacity_cells == 0) return result;
   auto [it, inserted] = cells_.try_emplace(key);
-  if (!inserted) return it->second.first;  // another thread rendered it meanwhile
+  if (!inserted) return it->second.first;
   lru_.push_front(key);
-  it->second = {set, lru_.begin()};
-  while (static_cast<int>(cells_.size()) > options_.capacity_cells) {
-    cells_.erase(lru_.back());
+  it->second = {*result, lru_.begin()};
+  bytes_ += CellBytes(**result);
+  // The newest cell stays even when it alone passes the byte cap (the caller holds it).
+  while (cells_.size() > 1 &&
+         (static_cast<int>(cells_.size()) > options_.capacity_cells ||
+          (options_.capacity_bytes > 0 && bytes_ > options_.capacity_bytes))) {
+    auto oldest = cells_.find(lru_.back());
+    bytes_ -= CellBytes(*oldest->second.first);
+    cells_.erase(oldest);
     lru_.pop_back();
   }
-  return std::shared_ptr<const ReferenceSet>(set);
+  return result;
 }
 
 absl::StatusOr<ReferenceSet> RenderedReferenceCache::Gather(const EnuBox& region,
@@ -133,7 +195,15 @@ absl::StatusOr<ReferenceSet> RenderedReferenceCache::Gather(const EnuBox& region
       rows.push_back(cell->descriptors.row(i));
     }
   }
-  if (!rows.empty()) cv::vconcat(rows, out.descriptors);
+  if (!rows.empty()) {
+    cv::vconcat(rows, out.descriptors);
+    // Cells hold SIFT as 8-bit: the matchable rows (RootSIFT) are made here, the same floats a
+    // render with RootSIFT gives.
+    if (!IsBinaryDetector(options_.features.detector)) {
+      out.descriptors =
+          MatchableDescriptors(out.descriptors, options_.features.detector, options_.root_sift);
+    }
+  }
   return out;
 }
 

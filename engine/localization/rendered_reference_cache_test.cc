@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <thread>
+#include <vector>
 
 #include "db/sqlite_database.h"
 #include "gtest/gtest.h"
@@ -114,6 +116,101 @@ TEST_F(RenderedReferenceCacheTest, WithoutCachingEveryCallRendersTheSameFeatures
   ASSERT_EQ(a->enu.size(), c->enu.size());
   ASSERT_EQ(b->enu.size(), c->enu.size());
   for (size_t i = 0; i < a->enu.size(); ++i) EXPECT_EQ(a->enu[i], c->enu[i]);
+}
+
+// Cells keep 8-bit SIFT; Gather's RootSIFT rows equal a direct render with RootSIFT of one cell
+// (RenderedReference over the cell's grid), bit for bit, at a quarter of the float bytes.
+TEST_F(RenderedReferenceCacheTest, CompactCellsGatherTheSameRootSiftRows) {
+  RenderedReferenceCache cache(tiles_.get(), options_);
+  const double gsd = RenderedReferenceCache::LevelGsd(0.1);
+  const double side = options_.cell_px * gsd, margin = options_.margin_px * gsd;
+  // Exactly cell (0, 0)'s core: the gathered features are that cell's.
+  const EnuBox core{0, 0, side - 1e-6, side - 1e-6};
+  auto gathered = cache.Gather(core, gsd);
+  ASSERT_TRUE(gathered.ok()) << gathered.status();
+  ASSERT_GT(gathered->enu.size(), 100u);
+  EXPECT_EQ(gathered->descriptors.type(), CV_32FC1);
+  EXPECT_EQ(cache.renders(), 1u);
+
+  auto tiles = tiles_->Tiles({-margin, -margin, side + margin, side + margin},
+                             Eigen::Vector2d(0.5 * side, 0.5 * side), options_.max_tiles_per_cell);
+  ASSERT_TRUE(tiles.ok());
+  EnuGrid grid;
+  grid.min_east_m = -margin;
+  grid.max_north_m = side + margin;
+  grid.gsd_m = gsd;
+  grid.width = grid.height = options_.cell_px + 2 * options_.margin_px;
+  auto direct = RenderedReference(*tiles, grid, options_.features, /*root_sift=*/true);
+  ASSERT_TRUE(direct.ok());
+  std::vector<int> inside;
+  for (int i = 0; i < static_cast<int>(direct->enu.size()); ++i) {
+    const Eigen::Vector2d& e = direct->enu[i];
+    if (e.x() >= core.min_east_m && e.x() <= core.max_east_m && e.y() >= core.min_north_m &&
+        e.y() <= core.max_north_m) {
+      inside.push_back(i);
+    }
+  }
+  ASSERT_EQ(inside.size(), gathered->enu.size());
+  for (size_t k = 0; k < inside.size(); ++k) {
+    EXPECT_EQ(gathered->enu[k], direct->enu[inside[k]]);
+    EXPECT_EQ(cv::norm(gathered->descriptors.row(static_cast<int>(k)),
+                       direct->descriptors.row(inside[k]), cv::NORM_INF),
+              0)
+        << k;
+  }
+  // 128 bytes + a position a feature, not 512 + 16.
+  EXPECT_LT(cache.cached_bytes(), gathered->enu.size() * (128 + 16) + 4096);
+  EXPECT_GE(cache.cached_bytes(), gathered->enu.size() * (128 + 16));
+}
+
+// Callers asking for the same cells at once share one render per cell and get the same rows.
+TEST_F(RenderedReferenceCacheTest, ConcurrentCallersShareRenders) {
+  RenderedReferenceCache cache(tiles_.get(), options_);
+  const double gsd = RenderedReferenceCache::LevelGsd(0.07);
+  const EnuBox region{-30, -25, 35, 20};
+  constexpr int kThreads = 4;
+  std::vector<absl::StatusOr<ReferenceSet>> results(kThreads,
+                                                    absl::UnknownError("not run"));
+  std::vector<std::thread> threads;
+  for (int t = 0; t < kThreads; ++t) {
+    threads.emplace_back([&, t] { results[t] = cache.Gather(region, gsd); });
+  }
+  for (std::thread& t : threads) t.join();
+  RenderedReferenceCacheOptions single = options_;
+  RenderedReferenceCache alone(tiles_.get(), single);
+  auto reference = alone.Gather(region, gsd);
+  ASSERT_TRUE(reference.ok());
+  // Every cell rendered once, whoever asked first; the others hit or waited.
+  EXPECT_EQ(cache.renders(), alone.renders());
+  EXPECT_EQ(cache.hits() + cache.shared_renders(), (kThreads - 1) * alone.renders());
+  for (const auto& r : results) {
+    ASSERT_TRUE(r.ok()) << r.status();
+    ASSERT_EQ(r->enu.size(), reference->enu.size());
+    EXPECT_EQ(cv::norm(r->descriptors, reference->descriptors, cv::NORM_INF), 0);
+  }
+}
+
+// The byte cap: cells go least recently used first and the bytes held stay under it.
+TEST_F(RenderedReferenceCacheTest, KeepsUnderItsByteCap) {
+  const double gsd = RenderedReferenceCache::LevelGsd(0.1);
+  RenderedReferenceCache probe(tiles_.get(), options_);
+  ASSERT_TRUE(probe.Gather({-20, -20, 20, 20}, gsd).ok());
+  ASSERT_GE(probe.cached_cells(), 4u);
+  const size_t per_cell = probe.cached_bytes() / probe.cached_cells();
+  RenderedReferenceCacheOptions capped = options_;
+  capped.capacity_bytes = 2 * per_cell;
+  RenderedReferenceCache cache(tiles_.get(), capped);
+  auto a = cache.Gather({-20, -20, 20, 20}, gsd);
+  ASSERT_TRUE(a.ok());
+  EXPECT_LT(cache.cached_cells(), probe.cached_cells());
+  EXPECT_GE(cache.cached_cells(), 1u);
+  EXPECT_LE(cache.cached_bytes(), std::max(capped.capacity_bytes, 2 * per_cell + per_cell / 2));
+  // Evicted cells render again, the same features.
+  auto b = cache.Gather({-20, -20, 20, 20}, gsd);
+  ASSERT_TRUE(b.ok());
+  EXPECT_GT(cache.renders(), probe.renders());
+  ASSERT_EQ(a->enu.size(), b->enu.size());
+  EXPECT_EQ(cv::norm(a->descriptors, b->descriptors, cv::NORM_INF), 0);
 }
 
 TEST_F(RenderedReferenceCacheTest, RefusesEmptyRegionsAndBadOptions) {
