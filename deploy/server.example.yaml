@@ -57,6 +57,8 @@ admission:
   pose_deadline_ms: 800
   # Threads that validate, persist and ack keyframes ahead of the engines' turns
   ingest_threads: 2
+  # Workers beyond worker_threads for turns without engines (fusion-only answers, map calls); engine turns run on at most worker_threads workers at once
+  answer_threads: 1
   # A resume token expires this long after its session's last keyframe, seconds
   resume_ttl_s: 86400
   # HTTP/2 streams per client connection (SETTINGS_MAX_CONCURRENT_STREAMS)

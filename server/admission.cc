@@ -28,6 +28,9 @@ absl::Status AdmissionOptions::Validate() const {
   if (ingest_threads < 1 || ingest_threads > 64) {
     return bad("admission.ingest_threads must be in [1, 64]");
   }
+  if (answer_threads < 0 || answer_threads > 64) {
+    return bad("admission.answer_threads must be in [0, 64]");
+  }
   if (!(resume_ttl_s > 0 && std::isfinite(resume_ttl_s))) {
     return bad("admission.resume_ttl_s must be > 0");
   }
@@ -67,6 +70,25 @@ std::string TurnBudget::DegradeReason(const AdmissionOptions& options, double qu
       "this keyframe is %.0f ms behind its capture clock and the engines take about %.0f ms: "
       "past admission.pose_deadline_ms %.0f",
       lateness_ms, expected_ms, options.pose_deadline_ms);
+}
+
+std::string TurnBudget::PlanReason(const AdmissionOptions& options, double lateness_ms,
+                                    size_t engine_backlog, size_t engine_lanes) const {
+  if (options.pose_deadline_ms <= 0 || engine_lanes == 0) return "";
+  const double expected_ms = ExpectedMs();
+  const double turns_ahead =
+      engine_backlog < engine_lanes
+          ? 0.0
+          : static_cast<double>(engine_backlog - engine_lanes + 1) / engine_lanes;
+  const double wait_ms = turns_ahead * expected_ms;
+  const double max_lateness_ms =
+      std::max(options.pose_deadline_ms - expected_ms, options.pose_deadline_ms / 2);
+  if (lateness_ms + wait_ms <= max_lateness_ms) return "";
+  return absl::StrFormat(
+      "%d engine turns are queued or running on %d lanes (about %.0f ms of wait), this keyframe "
+      "is %.0f ms behind its capture clock and the engines take about %.0f ms: past "
+      "admission.pose_deadline_ms %.0f",
+      engine_backlog, engine_lanes, wait_ms, lateness_ms, expected_ms, options.pose_deadline_ms);
 }
 
 void TurnBudget::AddEngineTurn(double took_ms) {

@@ -37,6 +37,10 @@ struct AdmissionOptions {
   // Threads that validate, persist and acknowledge keyframes ahead of the engines' turns, so a
   // keyframe is acked within milliseconds even while the workers are saturated.
   int ingest_threads = 2;
+  // Workers beyond worker_threads for the turns that run no engine (fusion-only answers, map
+  // calls): engine turns (keyframes and LocalizeFrame) run on at most worker_threads workers at
+  // once, so a fusion-only answer never waits for an engine turn to free a worker.
+  int answer_threads = 1;
   double resume_ttl_s = 24 * 3600;     // a resume token expires this long after its last keyframe
   int max_concurrent_streams = 100;    // HTTP/2 SETTINGS_MAX_CONCURRENT_STREAMS per connection
   double keepalive_time_s = 30;        // server pings an idle connection this often
@@ -77,6 +81,15 @@ class TurnBudget {
   // lateness itself passes half the deadline, so a slow engine is never locked out.
   std::string DegradeReason(const AdmissionOptions& options, double queue_wait_ms,
                             double lateness_ms) const;
+  // At enqueue: the reason this keyframe's engine turn cannot meet the deadline, or "" when it
+  // may be queued for the engines. `engine_backlog` engine turns (this server's, queued or
+  // running) are ahead of it on `engine_lanes` lanes that run at once, so it waits about
+  // (backlog - lanes + 1) / lanes expected turns before its own; the same lateness rule as
+  // DegradeReason then applies to lateness + that wait. A keyframe refused here is answered
+  // fusion-only at once (it never waits behind the engine turns), instead of reaching its
+  // turn late and being degraded then.
+  std::string PlanReason(const AdmissionOptions& options, double lateness_ms,
+                         size_t engine_backlog, size_t engine_lanes) const;
   // Records a turn that ran the engines.
   void AddEngineTurn(double took_ms);
   // Mean + 2 mean deviations of the turns so far; 0 before the first.

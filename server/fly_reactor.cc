@@ -43,6 +43,7 @@ FlyReactor::FlyReactor(grpc::CallbackServerContext* context, const MapContext* m
       ingest_queue_(SerialQueue::Create(
           serving->ingest_pool != nullptr ? serving->ingest_pool : pool, /*bounded=*/false)),
       queue_(SerialQueue::Create(pool, /*bounded=*/false)),
+      map_has_engines_(!map->engines.empty()),
       session_(std::make_unique<Session>(
           map, SessionOptions{.allow_store_images = options.store_images,
                               .fusion = options.fusion,
@@ -219,19 +220,33 @@ void FlyReactor::IngestKeyframe(std::shared_ptr<const v1::Keyframe> keyframe,
   // its time has come, so a replay never runs slower than real time because of them.
   const double ahead_s = due_s - std::chrono::duration<double>(queued_at.time_since_epoch()).count();
   const int priority_class = ingest.stored && ahead_s > kAheadOfClockS ? 1 : 0;
+  // Whether its engine turn can still make the deadline behind the engine turns queued ahead
+  // of it (those of its priority class or before): if not, it is answered fusion-only on an
+  // answer worker at once rather than degraded after waiting for an engine lane.
+  const bool engines = ingest.stored && map_has_engines_ && keyframe->has_jpeg();
+  std::string planned_degrade;
+  if (engines) {
+    std::lock_guard<std::mutex> budget(budget_mutex_);
+    planned_degrade = turn_budget_.PlanReason(options_.admission, -ahead_s * 1000,
+                                              pool_->heavy_backlog(priority_class),
+                                              pool_->heavy_limit());
+  }
+  const bool heavy = engines && planned_degrade.empty();
   absl::MutexLock lock(&mutex_);
   for (v1::FlightUpdate& update : ingest.updates) EnqueueLocked(std::move(update));
   if (!ingest.stored) return;
   SubmitLocked(
       queue_.get(),
-      [this, keyframe = std::move(keyframe), due_s, queued_at] {
-        return AnswerKeyframe(*keyframe, due_s, queued_at);
+      [this, keyframe = std::move(keyframe), due_s, queued_at,
+       planned_degrade = std::move(planned_degrade)] {
+        return AnswerKeyframe(*keyframe, due_s, queued_at, planned_degrade);
       },
-      priority_class);
+      priority_class, heavy);
 }
 
 std::vector<v1::FlightUpdate> FlyReactor::AnswerKeyframe(
-    const v1::Keyframe& keyframe, double due_s, std::chrono::steady_clock::time_point queued_at) {
+    const v1::Keyframe& keyframe, double due_s, std::chrono::steady_clock::time_point queued_at,
+    const std::string& planned_degrade) {
   const auto begin = std::chrono::steady_clock::now();
   // The wait for this turn: since the keyframe reached the head of its own session's queue
   // (queued, and the session's previous turn done), so a client that streams a recording flat
@@ -242,18 +257,26 @@ std::vector<v1::FlightUpdate> FlyReactor::AnswerKeyframe(
   // Lateness against the capture clock: how long after it was due this turn starts.
   const double lateness_ms =
       (std::chrono::duration<double>(begin.time_since_epoch()).count() - due_s) * 1000;
-  turn.degrade_reason = turn_budget_.DegradeReason(options_.admission, turn.queue_wait_ms,
-                                                   lateness_ms);
+  if (!planned_degrade.empty()) {
+    turn.degrade_reason = planned_degrade;
+  } else {
+    std::lock_guard<std::mutex> budget(budget_mutex_);
+    turn.degrade_reason =
+        turn_budget_.DegradeReason(options_.admission, turn.queue_wait_ms, lateness_ms);
+  }
   turn.degrade = !turn.degrade_reason.empty();
   std::vector<v1::FlightUpdate> updates = session_->AnswerKeyframe(keyframe, turn);
-  if (!turn.degrade) turn_budget_.AddEngineTurn(MillisecondsSince(begin));
+  if (!turn.degrade) {
+    std::lock_guard<std::mutex> budget(budget_mutex_);
+    turn_budget_.AddEngineTurn(MillisecondsSince(begin));
+  }
   last_task_end_ = std::chrono::steady_clock::now();
   return updates;
 }
 
 void FlyReactor::SubmitLocked(SerialQueue* queue,
                               std::function<std::vector<v1::FlightUpdate>()> work,
-                              int priority_class) {
+                              int priority_class, bool heavy) {
   ++inflight_;
   auto self = shared_from_this();
   const bool queued = queue->Submit([self, work = std::move(work)] {
@@ -264,7 +287,7 @@ void FlyReactor::SubmitLocked(SerialQueue* queue,
     self->MaybeOptimizeLocked();
     self->ResumeReadingLocked();
     self->MaybeFinishLocked();
-  }, priority_class);
+  }, priority_class, heavy);
   if (!queued) {  // only while the pool is stopping (the queue is unbounded)
     --inflight_;
     FailLocked(grpc::Status(grpc::StatusCode::UNAVAILABLE,

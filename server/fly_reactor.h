@@ -26,6 +26,7 @@
 #include <string>
 #include <deque>
 #include <memory>
+#include <mutex>
 
 #include "absl/base/thread_annotations.h"
 #include "absl/synchronization/mutex.h"
@@ -61,14 +62,18 @@ class FlyReactor : public grpc::ServerBidiReactor<v1::FlightMessage, v1::FlightU
   void Begin() ABSL_LOCKS_EXCLUDED(mutex_);
   // Runs `work` on `queue` (in `priority_class`, see SerialQueue) and sends the updates it
   // returns.
+  // `heavy`: the turn runs the engines (it counts against the pool's engine lanes).
   void SubmitLocked(SerialQueue* queue, std::function<std::vector<v1::FlightUpdate>()> work,
-                    int priority_class = 0) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
+                    int priority_class = 0, bool heavy = false)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
   // Stage 1 of a keyframe (on ingest_queue_): persists and acks it, then queues stage 2.
   void IngestKeyframe(std::shared_ptr<const v1::Keyframe> keyframe,
                       std::chrono::steady_clock::time_point received_at);
   // Stage 2 (on queue_): the turn's degrade decision, then Session::AnswerKeyframe.
+  // `planned_degrade`: why stage 1 already decided to answer it fusion-only ("" if it did not).
   std::vector<v1::FlightUpdate> AnswerKeyframe(const v1::Keyframe& keyframe, double due_s,
-                                               std::chrono::steady_clock::time_point queued_at);
+                                               std::chrono::steady_clock::time_point queued_at,
+                                               const std::string& planned_degrade);
   void EnqueueLocked(v1::FlightUpdate update) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
   void FailLocked(const grpc::Status& status) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
   void ResumeReadingLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
@@ -93,7 +98,10 @@ class FlyReactor : public grpc::ServerBidiReactor<v1::FlightMessage, v1::FlightU
   // Touched only by queue_'s tasks, which run one at a time: when the previous one finished,
   // and the session's engine turn time.
   std::chrono::steady_clock::time_point last_task_end_;
-  TurnBudget turn_budget_;
+  // The session's engine turn time: learnt on queue_, read at enqueue by stage 1 too.
+  std::mutex budget_mutex_;
+  TurnBudget turn_budget_;  // guarded by budget_mutex_
+  const bool map_has_engines_;
   // Touched by tasks on queue_ (one at a time) and by the optimization task, whose Session calls
   // are thread-safe; the reactor reads its started()/ids only while no task runs for it.
   std::unique_ptr<Session> session_;

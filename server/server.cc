@@ -106,7 +106,11 @@ absl::Status GeolocServer::Start() {
         "auth tokens are accepted only over TLS off loopback; give --tls-cert/--tls-key to "
         "serve ", options_.listen));
   }
-  pool_ = std::make_unique<ThreadPool>(options_.worker_threads, options_.max_queued_tasks);
+  // worker_threads for the engine turns (heavy tasks), plus answer_threads that only the turns
+  // without engines (fusion-only answers, map calls) can use when every engine lane is busy.
+  pool_ = std::make_unique<ThreadPool>(options_.worker_threads + options_.admission.answer_threads,
+                                       options_.max_queued_tasks);
+  pool_->set_heavy_limit(options_.worker_threads);
   // Stage 1 is bounded by each session's backlog (reads pause at max_inflight_keyframes), so its
   // queue needs no bound of its own.
   ingest_pool_ = std::make_unique<ThreadPool>(options_.admission.ingest_threads,
@@ -114,7 +118,7 @@ absl::Status GeolocServer::Start() {
   serving_ = std::make_unique<ServingState>();
   serving_->auth = std::move(auth);
   serving_->ingest_pool = ingest_pool_.get();
-  const size_t lanes = std::max<size_t>(1, pool_->num_threads() - 1);
+  const size_t lanes = std::max<size_t>(1, options_.worker_threads - 1);
   for (size_t i = 0; i < lanes; ++i) {
     serving_->unary_lanes.push_back(SerialQueue::Create(pool_.get(), /*bounded=*/false));
   }

@@ -301,6 +301,9 @@ std::vector<ServerOption> BuildOptionList() {
                 "degraded; 0 = off");
   GEOLOC_OPTION(r, admission.ingest_threads,
                 "Threads that validate, persist and ack keyframes ahead of the engines' turns");
+  GEOLOC_OPTION(r, admission.answer_threads,
+                "Workers beyond worker_threads for turns without engines (fusion-only answers, "
+                "map calls); engine turns run on at most worker_threads workers at once");
   GEOLOC_OPTION(r, admission.resume_ttl_s,
                 "A resume token expires this long after its session's last keyframe, seconds");
   GEOLOC_OPTION(r, admission.max_concurrent_streams,

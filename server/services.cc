@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <string_view>
 
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
@@ -57,10 +58,13 @@ grpc::ServerUnaryReactor* RunUnary(grpc::CallbackServerContext* context, ThreadP
   // On a unary lane (bounded by the budget above), so unary work takes fair turns with the
   // sessions; straight onto the pool where no lanes exist.
   const std::vector<std::shared_ptr<SerialQueue>>& lanes = serving->unary_lanes;
+  // LocalizeFrame runs the engines: its turns count against the pool's engine lanes.
+  const bool heavy = std::string_view(stage) == "localize_frame";
   const bool queued =
-      lanes.empty() ? pool->TrySubmit(std::move(task))
-                    : lanes[serving->next_unary_lane.fetch_add(1) % lanes.size()]->Submit(
-                          std::move(task));
+      lanes.empty()
+          ? pool->SubmitAt(0, pool->virtual_now(), std::move(task), /*bounded=*/true, heavy)
+          : lanes[serving->next_unary_lane.fetch_add(1) % lanes.size()]->Submit(std::move(task),
+                                                                                0, heavy);
   if (!queued) {
     serving->metrics.unary_inflight.fetch_sub(1);
     refuse("server work queue is full");
@@ -212,7 +216,7 @@ grpc::ServerUnaryReactor* MapServiceImpl::GetServerStats(grpc::CallbackServerCon
     return reactor;
   }
   *response = serving_->metrics.Snapshot();
-  response->set_worker_threads(static_cast<uint32_t>(pool_->num_threads()));
+  response->set_worker_threads(static_cast<uint32_t>(options_.worker_threads));
   response->set_active_sessions(static_cast<uint32_t>(serving_->active_sessions.load()));
   response->set_max_sessions(static_cast<uint32_t>(options_.max_sessions));
   response->set_queued_tasks(static_cast<uint32_t>(pool_->queued()));

@@ -17,14 +17,46 @@ ThreadPool::ThreadPool(size_t num_threads, size_t max_queued)
 ThreadPool::~ThreadPool() { Shutdown(); }
 
 bool ThreadPool::SubmitAt(int priority_class, double key, std::function<void()> task,
-                          bool bounded) {
+                          bool bounded, bool heavy) {
   {
     std::lock_guard<std::mutex> lock(mutex_);
     if (stopping_ || (bounded && tasks_.size() >= max_queued_)) return false;
-    tasks_.emplace(std::make_tuple(priority_class, key, next_seq_++), std::move(task));
+    tasks_.emplace(std::make_tuple(priority_class, key, next_seq_++), Task{std::move(task), heavy});
+    if (heavy) ++heavy_queued_[priority_class];
   }
-  cv_.notify_one();
+  // Every worker: the one woken must be able to take it (a worker held back by the heavy
+  // limit cannot).
+  cv_.notify_all();
   return true;
+}
+
+void ThreadPool::set_heavy_limit(size_t limit) {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    heavy_limit_ = limit;
+  }
+  cv_.notify_all();
+}
+
+size_t ThreadPool::heavy_limit() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return heavy_limit_;
+}
+
+size_t ThreadPool::heavy_backlog(int max_class) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  size_t backlog = heavy_running_;
+  for (const auto& [priority_class, queued] : heavy_queued_) {
+    if (priority_class > max_class) break;
+    backlog += queued;
+  }
+  return backlog;
+}
+
+ThreadPool::TaskMap::iterator ThreadPool::NextRunnableLocked() {
+  if (heavy_limit_ == 0 || heavy_running_ < heavy_limit_) return tasks_.begin();
+  return std::find_if(tasks_.begin(), tasks_.end(),
+                      [](const auto& entry) { return !entry.second.heavy; });
 }
 
 double ThreadPool::virtual_now() const {
@@ -64,11 +96,12 @@ bool ThreadPool::WaitIdleFor(std::chrono::milliseconds timeout) {
 }
 
 size_t ThreadPool::ShutdownNow() {
-  std::map<std::tuple<int, double, uint64_t>, std::function<void()>> dropped;
+  TaskMap dropped;
   {
     std::lock_guard<std::mutex> lock(mutex_);
     stopping_ = true;
     dropped.swap(tasks_);
+    heavy_queued_.clear();
   }
   cv_.notify_all();
   for (auto& worker : workers_) {
@@ -85,23 +118,35 @@ size_t ThreadPool::queued() const {
 
 void ThreadPool::WorkerLoop() {
   for (;;) {
-    std::function<void()> task;
+    Task task;
     {
       std::unique_lock<std::mutex> lock(mutex_);
-      cv_.wait(lock, [this] { return stopping_ || !tasks_.empty(); });
-      if (tasks_.empty()) return;  // stopping and drained
-      auto first = tasks_.begin();
-      virtual_now_ = std::max(virtual_now_, std::get<1>(first->first));
-      task = std::move(first->second);
-      tasks_.erase(first);
+      TaskMap::iterator next;
+      cv_.wait(lock, [this, &next] {
+        next = NextRunnableLocked();
+        return next != tasks_.end() || (stopping_ && tasks_.empty());
+      });
+      if (next == tasks_.end()) return;  // stopping and drained
+      virtual_now_ = std::max(virtual_now_, std::get<1>(next->first));
+      const int priority_class = std::get<0>(next->first);
+      task = std::move(next->second);
+      tasks_.erase(next);
       ++running_;
+      if (task.heavy) {
+        if (--heavy_queued_[priority_class] == 0) heavy_queued_.erase(priority_class);
+        ++heavy_running_;
+      }
     }
-    task();
+    task.run();
+    const bool heavy = task.heavy;
+    task.run = nullptr;  // release what the task held before the next wait
     {
       std::lock_guard<std::mutex> lock(mutex_);
       --running_;
+      if (heavy) --heavy_running_;
       if (tasks_.empty() && running_ == 0) idle_cv_.notify_all();
     }
+    if (heavy) cv_.notify_all();  // a capped heavy task may start now
   }
 }
 
@@ -109,9 +154,9 @@ std::shared_ptr<SerialQueue> SerialQueue::Create(ThreadPool* pool, bool bounded)
   return std::shared_ptr<SerialQueue>(new SerialQueue(pool, bounded));
 }
 
-bool SerialQueue::Submit(std::function<void()> task, int priority_class) {
+bool SerialQueue::Submit(std::function<void()> task, int priority_class, bool heavy) {
   std::lock_guard<std::mutex> lock(mutex_);
-  tasks_.emplace_back(priority_class, std::move(task));
+  tasks_.push_back(Entry{priority_class, heavy, std::move(task)});
   if (active_) return true;
   if (!QueueTurnLocked(bounded_)) {
     tasks_.pop_back();
@@ -125,7 +170,8 @@ bool SerialQueue::QueueTurnLocked(bool bounded) {
   // Join the current round: a queue that was idle or starved saves up no turns.
   turns_ = std::max(turns_, pool_->virtual_now());
   auto self = shared_from_this();
-  return pool_->SubmitAt(tasks_.front().first, turns_, [self] { self->RunOne(); }, bounded);
+  return pool_->SubmitAt(tasks_.front().priority_class, turns_, [self] { self->RunOne(); },
+                         bounded, tasks_.front().heavy);
 }
 
 size_t SerialQueue::pending() const {
@@ -137,7 +183,7 @@ void SerialQueue::RunOne() {
   std::function<void()> task;
   {
     std::lock_guard<std::mutex> lock(mutex_);
-    task = std::move(tasks_.front().second);  // active_ implies a task is waiting
+    task = std::move(tasks_.front().run);  // active_ implies a task is waiting
     tasks_.pop_front();
   }
   task();

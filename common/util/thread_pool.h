@@ -13,6 +13,10 @@
 // not by worker time: measured with 50 flat-out sessions beside a 1 Hz drone, charging worker
 // time pushed the drone (whose turns run the engines) behind the others' cheap degraded turns.
 // Plain tasks (Submit / TrySubmit) are class 0 at the pool's current virtual time.
+// Heavy tasks: a pool may cap how many tasks marked heavy run at once (set_heavy_limit); a
+// worker then passes over waiting heavy tasks to the first light one. The server marks engine
+// turns heavy and runs one worker more than the cap, so a cheap (fusion-only) answer never waits
+// behind engine turns for a free worker.
 #pragma once
 
 #include <chrono>
@@ -21,6 +25,7 @@
 #include <cstdint>
 #include <deque>
 #include <functional>
+#include <limits>
 #include <map>
 #include <tuple>
 #include <memory>
@@ -60,17 +65,33 @@ class ThreadPool {
   // For SerialQueue: queues `task` in `priority_class` (0 first) at virtual time `key`
   // (smaller first, ties in submission order); `bounded` refuses beyond max_queued as
   // TrySubmit does.
-  bool SubmitAt(int priority_class, double key, std::function<void()> task, bool bounded);
+  // `heavy`: counts against the heavy limit.
+  bool SubmitAt(int priority_class, double key, std::function<void()> task, bool bounded,
+                bool heavy = false);
   // The largest key of a task started so far (non-decreasing).
   double virtual_now() const;
+  // At most `limit` heavy tasks run at once (0: no limit, the default).
+  void set_heavy_limit(size_t limit);
+  size_t heavy_limit() const;
+  // Heavy tasks running plus those queued in priority classes up to `max_class`.
+  size_t heavy_backlog(int max_class = std::numeric_limits<int>::max()) const;
 
  private:
+  struct Task {
+    std::function<void()> run;
+    bool heavy = false;
+  };
+  using TaskMap = std::map<std::tuple<int, double, uint64_t>, Task>;
   void WorkerLoop();
+  // The first task a worker may start now (tasks_.end() when only capped heavy ones wait).
+  TaskMap::iterator NextRunnableLocked();
   mutable std::mutex mutex_;
   std::condition_variable cv_;
   std::condition_variable idle_cv_;
   // (priority class, virtual time, submission number) -> task.
-  std::map<std::tuple<int, double, uint64_t>, std::function<void()>> tasks_;
+  TaskMap tasks_;
+  size_t heavy_limit_ = 0, heavy_running_ = 0;
+  std::map<int, size_t> heavy_queued_;  // priority class -> heavy tasks waiting
   uint64_t next_seq_ = 0;
   double virtual_now_ = 0;
   std::vector<std::thread> workers_;
@@ -89,7 +110,8 @@ class SerialQueue : public std::enable_shared_from_this<SerialQueue> {
   static std::shared_ptr<SerialQueue> Create(ThreadPool* pool, bool bounded = true);
   // Queues a task behind this queue's earlier tasks; false when the pool refuses (overload, or
   // stopping). The queue's turn takes the priority class of the task at its head.
-  bool Submit(std::function<void()> task, int priority_class = 0);
+  // `heavy`: the turn counts against the pool's heavy limit.
+  bool Submit(std::function<void()> task, int priority_class = 0, bool heavy = false);
   // Tasks accepted and not yet started.
   size_t pending() const;
 
@@ -102,7 +124,12 @@ class SerialQueue : public std::enable_shared_from_this<SerialQueue> {
   ThreadPool* pool_;
   const bool bounded_;
   mutable std::mutex mutex_;
-  std::deque<std::pair<int, std::function<void()>>> tasks_;  // (priority class, task)
+  struct Entry {
+    int priority_class = 0;
+    bool heavy = false;
+    std::function<void()> run;
+  };
+  std::deque<Entry> tasks_;
   bool active_ = false;  // a turn is queued or running
   double turns_ = 0;     // virtual time: turns taken, floored at the pool's when queued
 };

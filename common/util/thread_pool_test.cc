@@ -227,5 +227,72 @@ TEST(ThreadPool, ShutdownNowDropsQueuedTasks) {
   EXPECT_FALSE(pool.Submit([] {}));
 }
 
+TEST(ThreadPool, HeavyLimitLeavesAWorkerForLightTasks) {
+  // 3 workers, at most 2 heavy tasks at once: with 2 heavy tasks blocked and more queued, a
+  // light task submitted after them still runs at once, and the queued heavy ones start only
+  // as the running ones finish.
+  ThreadPool pool(3, 100);
+  pool.set_heavy_limit(2);
+  std::promise<void> gate;
+  std::shared_future<void> open = gate.get_future().share();
+  std::atomic<int> heavy_now{0}, heavy_max{0}, heavy_done{0};
+  auto heavy = [&, open] {
+    const int now = ++heavy_now;
+    int seen = heavy_max.load();
+    while (now > seen && !heavy_max.compare_exchange_weak(seen, now)) {
+    }
+    open.wait();
+    --heavy_now;
+    ++heavy_done;
+  };
+  for (int i = 0; i < 5; ++i) {
+    ASSERT_TRUE(pool.SubmitAt(0, pool.virtual_now(), heavy, /*bounded=*/true, /*heavy=*/true));
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  EXPECT_EQ(pool.heavy_backlog(), 5u);
+  std::promise<void> light_ran;
+  ASSERT_TRUE(pool.Submit([&light_ran] { light_ran.set_value(); }));
+  EXPECT_EQ(light_ran.get_future().wait_for(std::chrono::seconds(5)), std::future_status::ready);
+  EXPECT_EQ(heavy_now.load(), 2);
+  gate.set_value();
+  pool.WaitIdle();
+  EXPECT_EQ(heavy_done.load(), 5);
+  EXPECT_EQ(heavy_max.load(), 2);
+  EXPECT_EQ(pool.heavy_backlog(), 0u);
+}
+
+TEST(SerialQueue, HeavyTurnsCountAgainstThePoolLimit) {
+  // One worker's worth of heavy turns: two queues with heavy work never run at once, and a
+  // queue with light work overtakes them (it runs while most heavy turns are still waiting).
+  ThreadPool pool(2, 100);
+  pool.set_heavy_limit(1);
+  std::atomic<int> heavy_now{0}, heavy_max{0}, heavy_done{0};
+  std::vector<std::shared_ptr<SerialQueue>> queues;
+  for (int q = 0; q < 3; ++q) queues.push_back(SerialQueue::Create(&pool));
+  for (int i = 0; i < 4; ++i) {
+    for (int q = 0; q < 2; ++q) {
+      ASSERT_TRUE(queues[q]->Submit(
+          [&] {
+            const int now = ++heavy_now;
+            int seen = heavy_max.load();
+            while (now > seen && !heavy_max.compare_exchange_weak(seen, now)) {
+            }
+            std::this_thread::sleep_for(std::chrono::milliseconds(20));
+            --heavy_now;
+            ++heavy_done;
+          },
+          0, /*heavy=*/true));
+    }
+  }
+  std::promise<int> done_when_light_ran;
+  ASSERT_TRUE(queues[2]->Submit([&] { done_when_light_ran.set_value(heavy_done.load()); }));
+  auto done = done_when_light_ran.get_future();
+  ASSERT_EQ(done.wait_for(std::chrono::seconds(5)), std::future_status::ready);
+  EXPECT_LT(done.get(), 8);  // it did not wait behind every heavy turn
+  pool.WaitIdle();
+  EXPECT_EQ(heavy_max.load(), 1);
+  EXPECT_EQ(heavy_done.load(), 8);
+}
+
 }  // namespace
 }  // namespace geoloc

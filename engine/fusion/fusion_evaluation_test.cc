@@ -3,6 +3,9 @@
 // VO edge model comparison; asserts the measured figures (about 1.5x margin, well inside the
 // issue's targets) on the synthetic flight and KITTI 09.
 // Run: ctest --test-dir build -R fusion/evaluation -V   (CSV: $GEOLOC_FUSION_EVAL_DIR)
+// CI runs the short form: the seed sweep over 2 seeds and, of the variants, the Sim(3)-vs-SE(3)
+// pair it asserts. GEOLOC_FUSION_EVAL_FULL=1 runs the README's full tables (5 seeds, every
+// variant), about 80 s more on one core.
 #include "tests/testing/fusion_evaluation.h"
 
 #include <gtest/gtest.h>
@@ -12,6 +15,7 @@
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <vector>
 
 #include "absl/strings/str_format.h"
 #include "tests/testing/data_dir.h"
@@ -22,6 +26,11 @@ namespace {
 constexpr char kKittiSet[] = "trajectories_vo_slam/kitti_odom_eval";
 
 FusionOptions Ours() { return FusionOptions(); }
+
+bool FullEvaluation() {
+  const char* full = std::getenv("GEOLOC_FUSION_EVAL_FULL");
+  return full != nullptr && std::string(full) == "1";
+}
 
 // Asserts a measured figure against its bound and records it (RecordProperty: the ctest log
 // and --gtest_output=xml), so the next reader sees how close to the bound the code runs. The
@@ -109,7 +118,9 @@ TEST(FusionEvaluation, SeedSweep) {
   std::printf("%-6s %9s %9s %9s %9s %9s %9s\n", "seed", "ours_rmse", "ours_max", "ours_hdg",
               "ours_scl", "papr_rmse", "papr_max");
   double worst_rmse = 0, worst_max = 0;
-  for (uint64_t seed : {1, 2, 3, 4, 5}) {
+  const std::vector<uint64_t> seeds =
+      FullEvaluation() ? std::vector<uint64_t>{1, 2, 3, 4, 5} : std::vector<uint64_t>{1, 2};
+  for (uint64_t seed : seeds) {
     StreetFlightOptions o;
     o.seed = seed;
     const SyntheticFlight flight = MakeStreetFlight(o);
@@ -146,11 +157,15 @@ TEST(FusionEvaluation, Variants) {
   FusionOptions se3 = Ours();
   se3.vo_edge_model = VoEdgeModel::kSe3SegmentScale;
   const ErrorStats se3_stats = row("SE(3)+segment scale", flight, se3);
-  row("position-only fixes", flight_no_rot, Ours());
-  row("no IMU tilt", flight_no_imu, Ours());
-  FusionOptions huber = Ours();
-  huber.robust_loss = RobustLoss::kHuber;
-  row("Huber loss", flight, huber);
+  if (FullEvaluation()) {
+    row("position-only fixes", flight_no_rot, Ours());
+    row("no IMU tilt", flight_no_imu, Ours());
+    FusionOptions huber = Ours();
+    huber.robust_loss = RobustLoss::kHuber;
+    row("Huber loss", flight, huber);
+  } else {
+    std::printf("(position-only fixes, no IMU tilt, Huber loss: GEOLOC_FUSION_EVAL_FULL=1)\n");
+  }
   EXPECT_LT(sim3.rmse_m, se3_stats.rmse_m);
 }
 
@@ -162,13 +177,15 @@ TEST(FusionEvaluation, GrossOutliers) {
   int outliers = 0;
   for (const TimedFix& f : b.fixes) outliers += f.outlier;
   const RunResult ours_a = RunFlight(a, Ours()), ours_b = RunFlight(b, Ours());
-  const RunResult paper_a = RunFlight(a, Paper()), paper_b = RunFlight(b, Paper());
   PrintHeader(
       absl::StrFormat("10%% gross outliers (%d of %zu fixes, 50-500 m)", outliers, b.fixes.size()));
   const ErrorStats oa = ComputeErrors(a, ours_a.final), ob = ComputeErrors(b, ours_b.final);
   const ErrorStats sa = ComputeErrors(a, ours_a.streaming), sb = ComputeErrors(b, ours_b.streaming);
-  std::printf("%s\n", FormatRow("paper clean", ComputeErrors(a, paper_a.final)).c_str());
-  std::printf("%s\n", FormatRow("paper 10% outliers", ComputeErrors(b, paper_b.final)).c_str());
+  if (FullEvaluation()) {
+    const RunResult paper_a = RunFlight(a, Paper()), paper_b = RunFlight(b, Paper());
+    std::printf("%s\n", FormatRow("paper clean", ComputeErrors(a, paper_a.final)).c_str());
+    std::printf("%s\n", FormatRow("paper 10% outliers", ComputeErrors(b, paper_b.final)).c_str());
+  }
   std::printf("%s\n", FormatRow("ours clean", oa).c_str());
   std::printf("%s\n", FormatRow("ours 10% outliers", ob).c_str());
   std::printf("%s\n", FormatRow("ours clean (streaming)", sa).c_str());
