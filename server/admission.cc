@@ -73,14 +73,22 @@ std::string TurnBudget::DegradeReason(const AdmissionOptions& options, double qu
 }
 
 std::string TurnBudget::PlanReason(const AdmissionOptions& options, double lateness_ms,
-                                    size_t engine_backlog, size_t engine_lanes) const {
+                                    size_t engine_backlog, size_t engine_lanes,
+                                    const TurnBudget& server) const {
   if (options.pose_deadline_ms <= 0 || engine_lanes == 0) return "";
-  const double expected_ms = ExpectedMs();
+  const double expected_ms = known_ ? ExpectedMs() : server.ExpectedMs();
   const double turns_ahead =
       engine_backlog < engine_lanes
           ? 0.0
           : static_cast<double>(engine_backlog - engine_lanes + 1) / engine_lanes;
-  const double wait_ms = turns_ahead * expected_ms;
+  if (!server.known() && turns_ahead > 0) {
+    // Nothing learnt yet (the server's first engine turns are running): no queue until then.
+    return absl::StrFormat(
+        "%d engine turns are queued or running on %d lanes and none has finished yet: no "
+        "engine turn is queued until one has (admission.pose_deadline_ms)",
+        engine_backlog, engine_lanes);
+  }
+  const double wait_ms = turns_ahead * server.MeanMs();
   const double max_lateness_ms =
       std::max(options.pose_deadline_ms - expected_ms, options.pose_deadline_ms / 2);
   if (lateness_ms + wait_ms <= max_lateness_ms) return "";

@@ -88,16 +88,40 @@ class TurnBudget {
   // DegradeReason then applies to lateness + that wait. A keyframe refused here is answered
   // fusion-only at once (it never waits behind the engine turns), instead of reaching its
   // turn late and being degraded then.
+  // `server`: every session's engine turns together. The turns ahead are other sessions', so
+  // the wait counts the server's mean turn; this session's own turn is its expected time, or
+  // the server's before it has run one (a session's first keyframes would otherwise all be
+  // admitted, and a fleet starting together would queue seconds of engine turns).
   std::string PlanReason(const AdmissionOptions& options, double lateness_ms,
-                         size_t engine_backlog, size_t engine_lanes) const;
+                         size_t engine_backlog, size_t engine_lanes,
+                         const TurnBudget& server) const;
   // Records a turn that ran the engines.
   void AddEngineTurn(double took_ms);
   // Mean + 2 mean deviations of the turns so far; 0 before the first.
   double ExpectedMs() const { return known_ ? mean_ms_ + 2 * dev_ms_ : 0; }
+  double MeanMs() const { return known_ ? mean_ms_ : 0; }
+  bool known() const { return known_; }
 
  private:
   bool known_ = false;
   double mean_ms_ = 0, dev_ms_ = 0;
+};
+
+// A TurnBudget shared by every stream and call of a server (thread-safe).
+class SharedTurnBudget {
+ public:
+  void AddEngineTurn(double took_ms) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    budget_.AddEngineTurn(took_ms);
+  }
+  TurnBudget Snapshot() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return budget_;
+  }
+
+ private:
+  mutable std::mutex mutex_;
+  TurnBudget budget_;
 };
 
 // At most one log line per period for a class of events that a flood repeats (a refused call

@@ -59,25 +59,32 @@ TEST(TurnBudget, PlanCountsTheEngineTurnsAheadOnTheLanes) {
   options.pose_deadline_ms = 800;
   TurnBudget budget;
   for (int i = 0; i < 50; ++i) budget.AddEngineTurn(200);  // a steady 200 ms turn
+  const TurnBudget& server = budget;  // every session's turns alike
   // A free lane: only lateness + the own turn count (600 ms of lateness left).
-  EXPECT_TRUE(budget.PlanReason(options, 0, 0, 2).empty());
-  EXPECT_TRUE(budget.PlanReason(options, 590, 1, 2).empty());
-  EXPECT_FALSE(budget.PlanReason(options, 610, 1, 2).empty());
+  EXPECT_TRUE(budget.PlanReason(options, 0, 0, 2, server).empty());
+  EXPECT_TRUE(budget.PlanReason(options, 590, 1, 2, server).empty());
+  EXPECT_FALSE(budget.PlanReason(options, 610, 1, 2, server).empty());
   // 2 lanes busy, 2 more queued: (4 - 2 + 1) / 2 = 1.5 turns = 300 ms of wait.
-  EXPECT_TRUE(budget.PlanReason(options, 290, 4, 2).empty());
-  const std::string reason = budget.PlanReason(options, 310, 4, 2);
+  EXPECT_TRUE(budget.PlanReason(options, 290, 4, 2, server).empty());
+  const std::string reason = budget.PlanReason(options, 310, 4, 2, server);
   EXPECT_NE(reason.find("4 engine turns are queued or running on 2 lanes"), std::string::npos)
       << reason;
   EXPECT_NE(reason.find("about 300 ms of wait"), std::string::npos) << reason;
   // On time but 8 turns ahead on 2 lanes (3.5 turns, 700 ms): past the 600 ms left.
-  EXPECT_FALSE(budget.PlanReason(options, 0, 8, 2).empty());
+  EXPECT_FALSE(budget.PlanReason(options, 0, 8, 2, server).empty());
   // Early keyframes (a replay ahead of its clock) bank their lead.
-  EXPECT_TRUE(budget.PlanReason(options, -2000, 8, 2).empty());
-  // The rule is off with the deadline off, and before anything is learnt no wait is expected.
+  EXPECT_TRUE(budget.PlanReason(options, -2000, 8, 2, server).empty());
+  // The rule is off with the deadline off.
   options.pose_deadline_ms = 0;
-  EXPECT_TRUE(budget.PlanReason(options, 5000, 100, 2).empty());
+  EXPECT_TRUE(budget.PlanReason(options, 5000, 100, 2, server).empty());
   options.pose_deadline_ms = 800;
-  EXPECT_TRUE(TurnBudget().PlanReason(options, 0, 100, 2).empty());
+  // Before any engine turn finished on the server, a free lane admits, a queue does not.
+  EXPECT_TRUE(TurnBudget().PlanReason(options, 0, 1, 2, TurnBudget()).empty());
+  EXPECT_FALSE(TurnBudget().PlanReason(options, 0, 2, 2, TurnBudget()).empty());
+  // A session's first keyframe, before it ran a turn, takes the server's turn time for its own:
+  // 8 turns ahead (700 ms) are too many for it too.
+  EXPECT_FALSE(TurnBudget().PlanReason(options, 0, 8, 2, server).empty());
+  EXPECT_TRUE(TurnBudget().PlanReason(options, 0, 1, 2, server).empty());
 }
 
 TEST(TurnBudget, ASlowEngineOnAnIdleServerStillRunsAndZeroTurnsTheRuleOff) {

@@ -226,10 +226,11 @@ void FlyReactor::IngestKeyframe(std::shared_ptr<const v1::Keyframe> keyframe,
   const bool engines = ingest.stored && map_has_engines_ && keyframe->has_jpeg();
   std::string planned_degrade;
   if (engines) {
+    const TurnBudget server = serving_->engine_turns.Snapshot();
     std::lock_guard<std::mutex> budget(budget_mutex_);
     planned_degrade = turn_budget_.PlanReason(options_.admission, -ahead_s * 1000,
                                               pool_->heavy_backlog(priority_class),
-                                              pool_->heavy_limit());
+                                              pool_->heavy_limit(), server);
   }
   const bool heavy = engines && planned_degrade.empty();
   absl::MutexLock lock(&mutex_);
@@ -267,8 +268,10 @@ std::vector<v1::FlightUpdate> FlyReactor::AnswerKeyframe(
   turn.degrade = !turn.degrade_reason.empty();
   std::vector<v1::FlightUpdate> updates = session_->AnswerKeyframe(keyframe, turn);
   if (!turn.degrade) {
+    const double took_ms = MillisecondsSince(begin);
+    serving_->engine_turns.AddEngineTurn(took_ms);
     std::lock_guard<std::mutex> budget(budget_mutex_);
-    turn_budget_.AddEngineTurn(MillisecondsSince(begin));
+    turn_budget_.AddEngineTurn(took_ms);
   }
   last_task_end_ = std::chrono::steady_clock::now();
   return updates;

@@ -49,8 +49,13 @@ grpc::ServerUnaryReactor* RunUnary(grpc::CallbackServerContext* context, ThreadP
     return reactor;
   }
   const auto queued_at = std::chrono::steady_clock::now();
-  auto task = [reactor, serving, stage, queued_at, work = std::move(work)]() mutable {
+  // LocalizeFrame runs the engines: its turns count against the pool's engine lanes, and its
+  // time in the server's engine turn estimate.
+  const bool heavy = std::string_view(stage) == "localize_frame";
+  auto task = [reactor, serving, stage, queued_at, heavy, work = std::move(work)]() mutable {
+    const auto begin = std::chrono::steady_clock::now();
     const absl::Status status = work();
+    if (heavy) serving->engine_turns.AddEngineTurn(MillisecondsSince(begin));
     serving->metrics.Record(stage, MillisecondsSince(queued_at));
     serving->metrics.unary_inflight.fetch_sub(1);
     reactor->Finish(ToGrpcStatus(status));
@@ -58,8 +63,6 @@ grpc::ServerUnaryReactor* RunUnary(grpc::CallbackServerContext* context, ThreadP
   // On a unary lane (bounded by the budget above), so unary work takes fair turns with the
   // sessions; straight onto the pool where no lanes exist.
   const std::vector<std::shared_ptr<SerialQueue>>& lanes = serving->unary_lanes;
-  // LocalizeFrame runs the engines: its turns count against the pool's engine lanes.
-  const bool heavy = std::string_view(stage) == "localize_frame";
   const bool queued =
       lanes.empty()
           ? pool->SubmitAt(0, pool->virtual_now(), std::move(task), /*bounded=*/true, heavy)

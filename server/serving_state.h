@@ -21,6 +21,8 @@ struct ServingState {
   PeerCounter peers;
   StreamWatchdog watchdog{std::chrono::milliseconds(250)};
   std::atomic<int> active_sessions{0};
+  // Every engine turn's time (keyframes and LocalizeFrame): the wait a queued one faces.
+  SharedTurnBudget engine_turns;
   Authenticator auth;  // set once at start-up, read-only while serving
   // Where Fly streams validate, persist and ack keyframes ahead of the engines' turns (stage 1
   // of Session); null: both stages on the worker pool, one after the other.
