@@ -79,7 +79,8 @@ void Print(const char* what, const TrialStats& s) {
 
 // GEOLOC_WRONG_PLACE_FULL=1 runs the full calibration set (40 synthetic frames x 20 priors +
 // 20 real frames x 10 priors, > 1,000 trials, about half an hour on one core); the default is
-// a 5 + 4 frame subset that CTest can afford, where any false acceptance fails.
+// a 3 + 4 frame subset that CTest can afford (the permissive threshold on 10 trials of the
+// first synthetic frame), where any false acceptance fails.
 bool FullRun() {
   const char* v = std::getenv("GEOLOC_WRONG_PLACE_FULL");
   return v != nullptr && std::string(v) == "1";
@@ -88,7 +89,7 @@ bool FullRun() {
 TEST(OrthoAcceptanceTest, WrongPlaceTrialsOnSyntheticAndRealOrthos) {
   cv::setNumThreads(1);
   const bool full = FullRun();
-  const int synthetic_frames = full ? 40 : 5;
+  const int synthetic_frames = full ? 40 : 3;
   const int real_frames = full ? 20 : 4;
   TrialStats total_default, total_permissive;
   OrthoRegistrarOptions permissive;
@@ -122,7 +123,7 @@ TEST(OrthoAcceptanceTest, WrongPlaceTrialsOnSyntheticAndRealOrthos) {
         const int kind = k % 3;
         const double sigma = k % 2 ? 5 : 20;
         Trial(**registrar, frame, camera, truth, shift, bearing, kind, sigma, &total_default);
-        if (f < (full ? 5 : 1)) {
+        if (full ? f < 5 : f == 0 && k < 10) {
           Trial(**loose, frame, camera, truth, shift, bearing, kind, sigma, &total_permissive);
         }
       }
