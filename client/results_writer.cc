@@ -31,11 +31,13 @@ nlohmann::ordered_json JsonNumber(double v) {
   return std::isfinite(v) ? nlohmann::ordered_json(v) : nlohmann::ordered_json(nullptr);
 }
 
-std::string PoseRow(const KeyframeResult& k, const v1::KeyframePose& p) {
+// `status`: the status column's text instead of p's status (a keyframe without an answer).
+std::string PoseRow(const KeyframeResult& k, const v1::KeyframePose& p,
+                    const char* status = nullptr) {
   std::vector<std::string> f;
   f.push_back(absl::StrCat(k.seq));
   f.push_back(k.timestamp_s ? Num(*k.timestamp_s, "%.6f") : "");
-  f.push_back(PoseStatusName(p.status()));
+  f.push_back(status != nullptr ? std::string(status) : PoseStatusName(p.status()));
   const bool has_position = HasPosition(p);
   f.push_back(has_position ? Num(p.position().latitude_deg(), "%.9f") : "");
   f.push_back(has_position ? Num(p.position().longitude_deg(), "%.9f") : "");
@@ -188,7 +190,17 @@ std::string PosesCsv(const FlightResults& results, bool live) {
   std::string out = absl::StrCat(kPosesCsvHeader, "\n");
   for (const auto& [seq, k] : results.keyframes()) {
     const std::optional<v1::KeyframePose>& pose = live ? k.live_pose : k.final_pose;
-    if (pose) out += PoseRow(k, *pose);
+    if (pose) {
+      out += PoseRow(k, *pose);
+    } else if (k.timestamp_s || k.acked) {
+      // Sent (or known stored) but never answered: e.g. the server stored it and died before
+      // its pose, and the resumed session's answers began after it. Listed, so every sent
+      // keyframe has its row and its ack.
+      v1::KeyframePose none;
+      none.set_reason(k.acked ? "no pose received for this keyframe (it is stored)"
+                              : "no pose received for this keyframe");
+      out += PoseRow(k, none, "MISSING");  // as summary.json's status_counts say
+    }
   }
   return out;
 }

@@ -255,7 +255,40 @@ TEST(ResultsWriterTest, EmptySessionIsStillValid) {
   EXPECT_EQ(s->at("final_status").at("code"), "UNAVAILABLE");
   EXPECT_EQ(s->at("final_status").at("message"), "server went away");
   EXPECT_EQ(s->at("latency_ms").at("count"), 0);
-  EXPECT_EQ(Rows(PosesCsv(r, false)).size(), 1u);  // header only
+  // The sent keyframe without an answer keeps its row: MISSING, not acked.
+  const auto rows = Rows(PosesCsv(r, false));
+  ASSERT_EQ(rows.size(), 2u);
+  EXPECT_EQ(rows[1][0], "1");
+  EXPECT_EQ(rows[1][2], "MISSING");
+  EXPECT_EQ(rows[1][3], "");
+  EXPECT_EQ(rows[1][20], "0");
+  EXPECT_EQ(rows[1][23], "no pose received for this keyframe");
+}
+
+TEST(ResultsWriterTest, StoredKeyframeWithoutAPoseIsListedAcked) {
+  // A resumed session acks what the server stored before it died (last_persisted_seq); the
+  // pose of such a keyframe may never come. It is listed, acked and persisted, in both files.
+  FlightResults r;
+  r.AddSent(1, 5.0);
+  r.AddSent(2, 6.0);
+  for (uint64_t seq : {1, 2}) {
+    v1::FlightUpdate ack;
+    ack.mutable_ack()->set_seq(seq);
+    ack.mutable_ack()->set_persisted(true);
+    r.Apply(ack);
+  }
+  v1::FlightUpdate u;
+  *u.mutable_pose() = Pose(2, v1::POSE_STATUS_LOCALIZED, 47.0, 8.0, 500.0);
+  r.Apply(u);
+  for (bool live : {true, false}) {
+    const auto rows = Rows(PosesCsv(r, live));
+    ASSERT_EQ(rows.size(), 3u);
+    EXPECT_EQ(rows[1][2], "MISSING");
+    EXPECT_EQ(rows[1][20], "1");
+    EXPECT_EQ(rows[1][21], "1");
+    EXPECT_EQ(rows[1][23], "no pose received for this keyframe (it is stored)");
+    EXPECT_EQ(rows[2][2], "LOCALIZED");
+  }
 }
 
 TEST(ResultsWriterTest, StrictParserRejectsDuplicateKeysAndGarbage) {

@@ -81,8 +81,9 @@ std::string TurnBudget::PlanReason(const AdmissionOptions& options, double laten
       engine_backlog < engine_lanes
           ? 0.0
           : static_cast<double>(engine_backlog - engine_lanes + 1) / engine_lanes;
-  if (!server.known() && turns_ahead > 0) {
-    // Nothing learnt yet (the server's first engine turns are running): no queue until then.
+  if (!server.known() && turns_ahead > 0 && lateness_ms > -options.pose_deadline_ms / 2) {
+    // Nothing learnt yet (the server's first engine turns are running): no queue until then,
+    // except for keyframes well ahead of their capture clock (a recording replayed fast).
     return absl::StrFormat(
         "%d engine turns are queued or running on %d lanes and none has finished yet: no "
         "engine turn is queued until one has (admission.pose_deadline_ms)",

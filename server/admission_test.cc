@@ -81,6 +81,7 @@ TEST(TurnBudget, PlanCountsTheEngineTurnsAheadOnTheLanes) {
   // Before any engine turn finished on the server, a free lane admits, a queue does not.
   EXPECT_TRUE(TurnBudget().PlanReason(options, 0, 1, 2, TurnBudget()).empty());
   EXPECT_FALSE(TurnBudget().PlanReason(options, 0, 2, 2, TurnBudget()).empty());
+  EXPECT_TRUE(TurnBudget().PlanReason(options, -500, 8, 2, TurnBudget()).empty());  // replay
   // A session's first keyframe, before it ran a turn, takes the server's turn time for its own:
   // 8 turns ahead (700 ms) are too many for it too.
   EXPECT_FALSE(TurnBudget().PlanReason(options, 0, 8, 2, server).empty());

@@ -30,11 +30,12 @@ set_tests_properties(deploy/nginx_replicas PROPERTIES LABELS "process;deploy" TI
 
 # The same scenario with the replicas on a shared PostgreSQL results log (a real server the test
 # starts on loopback, postgres_harness.py), each replica with its own copy of the map file as on
-# separate hosts; Skipped without the postgresql-15 server binaries.
+# separate hosts; 20 drones (issue 14: "flies 20 drones through it"); Skipped without the
+# postgresql-15 server binaries.
 add_test(NAME deploy/nginx_replicas_postgres
   COMMAND ${GEOLOC_DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/nginx_replicas_test.py
     --bin ${PROJECT_BINARY_DIR}/bin --source ${PROJECT_SOURCE_DIR}
-    --work ${CMAKE_CURRENT_BINARY_DIR}/work --drones 8 --strict --results-store postgres)
+    --work ${CMAKE_CURRENT_BINARY_DIR}/work --drones 20 --strict --results-store postgres)
 set_tests_properties(deploy/nginx_replicas_postgres PROPERTIES
   LABELS "process;deploy;integration" TIMEOUT 300
   ENVIRONMENT PYTHONDONTWRITEBYTECODE=1

@@ -109,11 +109,21 @@ class Replica:
         self.address = "127.0.0.1:" + open(port_file).read().strip()
 
 
-def write_nginx_conf(source, work, listen, replica_a, replica_b):
+DEPLOYED_STREAM_LIMIT = 16  # limit_conn geoloc_streams in deploy/nginx-grpc.conf
+
+
+def write_nginx_conf(source, work, listen, replica_a, replica_b, stream_limit=None):
     """The deployed snippet with its ${GEOLOC_*} filled, included from a minimal nginx.conf that
-    keeps every path nginx writes inside `work` (no root needed, nothing of the system's)."""
+    keeps every path nginx writes inside `work` (no root needed, nothing of the system's).
+    `stream_limit`: the per-address stream limit instead of the deployed 16, for a test that
+    flies more drones than that from its one address (127.0.0.1)."""
     with open(os.path.join(source, "deploy", "nginx-grpc.conf")) as f:
         snippet = f.read()
+    deployed = "limit_conn geoloc_streams %d;" % DEPLOYED_STREAM_LIMIT
+    if deployed not in snippet:
+        raise RuntimeError("nginx-grpc.conf no longer says '%s' (update the harness)" % deployed)
+    if stream_limit is not None:
+        snippet = snippet.replace(deployed, "limit_conn geoloc_streams %d;" % stream_limit)
     values = {"GEOLOC_NGINX_LISTEN": listen, "GEOLOC_REPLICA_A": replica_a,
               "GEOLOC_REPLICA_B": replica_b}
     for key, value in values.items():

@@ -11,7 +11,8 @@ filled in), N drones flown through nginx by the real geoloc-client, each with it
 usage: nginx_replicas_test.py --bin BIN --source SRC --work DIR [--drones N] [--client C] [--strict]
                               [--results-store map|postgres]
   front    through nginx: grpc.health.v1 SERVING, the Dockerfile's HEALTHCHECK command exits 0,
-           limit_conn lets 16 streams from one address open and refuses the 17th (UNAVAILABLE)
+           limit_conn lets 16 streams from one address open and refuses the 17th (UNAVAILABLE);
+           with more than 12 drones the limit is raised to drones + 4 (all come from 127.0.0.1)
   phase 1  every drone flies the 20-keyframe flight: every client exits 0, every keyframe of
            every session is in the store once (seqs 1..20, timestamps = vo.csv's), and each
            drone's session started on exactly one replica (the servers' "session start" log
@@ -43,8 +44,8 @@ import sys
 import tempfile
 import time
 
-from nginx_harness import (acked_seqs, check, check_stream_limit, failures, fly, free_port,
-                           healthcheck_argv, last_seqs, Replica, run, session_count,
+from nginx_harness import (DEPLOYED_STREAM_LIMIT, acked_seqs, check, check_stream_limit,
+                           failures, fly, free_port, healthcheck_argv, last_seqs, Replica, run, session_count,
                            session_starts, skip, stop_and_clean, store_keyframes, wait_for,
                            write_nginx_conf)
 from postgres_harness import find_postgres, PostgresServer, PostgresStore
@@ -147,8 +148,13 @@ def scenario(args, nginx, yaml, work, procs, pg_bin, pg):
         procs.append(r.proc)
     by_address = {r.address: name for name, r in replicas.items()}
     listen = "127.0.0.1:%d" % free_port()
+    # Every drone here comes from 127.0.0.1: past the deployed 16 streams per address, the
+    # limit is raised to the fleet plus room for the resumes of phase 2 (and checked at that).
+    stream_limit = (DEPLOYED_STREAM_LIMIT if args.drones + 4 <= DEPLOYED_STREAM_LIMIT
+                    else args.drones + 4)
     write_nginx_conf(args.source, work, listen, replicas["replica-a"].address,
-                     replicas["replica-b"].address)
+                     replicas["replica-b"].address,
+                     None if stream_limit == DEPLOYED_STREAM_LIMIT else stream_limit)
     test = subprocess.run([nginx, "-t", "-p", work + "/", "-c", "nginx.conf", "-e", "error.log"],
                           capture_output=True, text=True)
     if not check(test.returncode == 0, "nginx -t accepts deploy/nginx-grpc.conf"):
@@ -175,7 +181,7 @@ def scenario(args, nginx, yaml, work, procs, pg_bin, pg):
         answer = check_health(b"", timeout=10)  # empty HealthCheckRequest = the whole server
         check(answer == b"\x08\x01", "grpc.health.v1 Check through nginx: SERVING")
         channel.close()
-        check_stream_limit(grpc, listen, 16)
+        check_stream_limit(grpc, listen, stream_limit)
     except ImportError:
         print("python3-grpcio missing: grpc.health.v1 through nginx not checked")
     healthcheck = healthcheck_argv(args.source, client)
@@ -211,7 +217,8 @@ def scenario(args, nginx, yaml, work, procs, pg_bin, pg):
             if len(parts) >= 2 and parts[0] != "-" and parts[1] in by_address:
                 spread.add(by_address[parts[1]])
     # All calls come from 127.0.0.1, so only hashing on the drone id spreads them: the 24 ids
-    # (8 drones + 16 limit streams) all on one replica has odds ~ 0.6^24 with ketama's split.
+    # (8 drones + 16 limit streams; more with more drones) all on one replica has odds ~ 0.6^24
+    # with ketama's split.
     check(spread == set(replicas), "nginx spread the drone ids of one address over both replicas")
     check(all(upstreams.get(d) == {home.get(d)} for d in drones),
           "phase 1: nginx sent each drone to the replica that logged it %s" %
