@@ -54,7 +54,11 @@ size_t ThreadPool::heavy_backlog(int max_class) const {
 }
 
 ThreadPool::TaskMap::iterator ThreadPool::NextRunnableLocked() {
-  if (heavy_limit_ == 0 || heavy_running_ < heavy_limit_) return tasks_.begin();
+  // Below the limit any task starts (heavy_running_ <= running_ < limit). At the limit only a
+  // light task does, on a worker beyond the limit, and only while a heavy task holds a worker:
+  // without heavy work the pool runs `limit` tasks at once, as a pool of `limit` threads would.
+  if (heavy_limit_ == 0 || running_ < heavy_limit_) return tasks_.begin();
+  if (heavy_running_ == 0) return tasks_.end();
   return std::find_if(tasks_.begin(), tasks_.end(),
                       [](const auto& entry) { return !entry.second.heavy; });
 }
@@ -140,13 +144,15 @@ void ThreadPool::WorkerLoop() {
     task.run();
     const bool heavy = task.heavy;
     task.run = nullptr;  // release what the task held before the next wait
+    bool limited = false;
     {
       std::lock_guard<std::mutex> lock(mutex_);
       --running_;
       if (heavy) --heavy_running_;
       if (tasks_.empty() && running_ == 0) idle_cv_.notify_all();
+      limited = heavy_limit_ > 0;
     }
-    if (heavy) cv_.notify_all();  // a capped heavy task may start now
+    if (limited) cv_.notify_all();  // a worker held back by the limit may start a task now
   }
 }
 

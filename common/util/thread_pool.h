@@ -13,10 +13,12 @@
 // not by worker time: measured with 50 flat-out sessions beside a 1 Hz drone, charging worker
 // time pushed the drone (whose turns run the engines) behind the others' cheap degraded turns.
 // Plain tasks (Submit / TrySubmit) are class 0 at the pool's current virtual time.
-// Heavy tasks: a pool may cap how many tasks marked heavy run at once (set_heavy_limit); a
-// worker then passes over waiting heavy tasks to the first light one. The server marks engine
-// turns heavy and runs one worker more than the cap, so a cheap (fusion-only) answer never waits
-// behind engine turns for a free worker.
+// Heavy tasks: a pool may set a limit L (set_heavy_limit) below its thread count: then at most
+// L tasks run at once, as in a pool of L threads, except that while a task marked heavy holds a
+// worker, light tasks may also start on the threads beyond L (heavy ones never do). The server
+// marks engine turns heavy and gives the pool admission.answer_threads threads beyond
+// worker_threads, so a cheap (fusion-only) answer never waits behind engine turns for a free
+// worker, and a server without engine work still runs worker_threads tasks at once.
 #pragma once
 
 #include <chrono>
@@ -70,7 +72,8 @@ class ThreadPool {
                 bool heavy = false);
   // The largest key of a task started so far (non-decreasing).
   double virtual_now() const;
-  // At most `limit` heavy tasks run at once (0: no limit, the default).
+  // At most `limit` tasks run at once, plus light ones beyond it while a heavy one runs (see
+  // above); 0: no limit, the default.
   void set_heavy_limit(size_t limit);
   size_t heavy_limit() const;
   // Heavy tasks running plus those queued in priority classes up to `max_class`.

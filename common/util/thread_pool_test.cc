@@ -261,6 +261,26 @@ TEST(ThreadPool, HeavyLimitLeavesAWorkerForLightTasks) {
   EXPECT_EQ(pool.heavy_backlog(), 0u);
 }
 
+TEST(ThreadPool, WithoutHeavyWorkTheLimitIsTheConcurrency) {
+  // 3 threads, limit 2: light tasks alone never run 3 at once (the third thread serves only
+  // while a heavy task holds a worker).
+  ThreadPool pool(3, 100);
+  pool.set_heavy_limit(2);
+  std::atomic<int> now{0}, most{0};
+  for (int i = 0; i < 12; ++i) {
+    ASSERT_TRUE(pool.Submit([&] {
+      const int n = ++now;
+      int seen = most.load();
+      while (n > seen && !most.compare_exchange_weak(seen, n)) {
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+      --now;
+    }));
+  }
+  pool.WaitIdle();
+  EXPECT_EQ(most.load(), 2);
+}
+
 TEST(SerialQueue, HeavyTurnsCountAgainstThePoolLimit) {
   // One worker's worth of heavy turns: two queues with heavy work never run at once, and a
   // queue with light work overtakes them (it runs while most heavy turns are still waiting).

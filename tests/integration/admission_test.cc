@@ -236,7 +236,10 @@ TEST(Admission, PerPeerLimitRefusesWithRetryHintAndOneSessionHasOneWriter) {
 // let a session keep its worker while its queue was non-empty: the honest one starved.)
 TEST(Admission, BusySessionsTakeTurns) {
   ServerProcess server;
-  ASSERT_TRUE(server.Start(MakeMap("fair"), {"--threads", "1", "--max-inflight", "8"}))
+  // No answer thread: one worker for every turn (with one, the greedy session's fusion-only
+  // turns may also run beside an engine turn, which is not what this test counts).
+  ASSERT_TRUE(server.Start(MakeMap("fair"), {"--threads", "1", "--max-inflight", "8",
+                                             "--admission-answer-threads", "0"}))
       << server.log();
   auto stub = v1::Localization::NewStub(TestChannel(server.address()));
 
