@@ -7,6 +7,7 @@ geoloc_add_library(NAME markers
     plane_alignment.cc
     marker_frames.cc
     vo_path_correction.cc
+    ground_plane_scale.cc
     marker_point_fusion.cc
     marker_session.cc
   PUBLIC_LINK_LIBS geoloc::geometry geoloc::image geoloc::map geoloc::geo Eigen3::Eigen
@@ -38,8 +39,8 @@ geoloc_add_test(NAME markers/marker_frames SRCS marker_frames_test.cc
 geoloc_add_test(NAME markers/marker_realdata SRCS marker_realdata_test.cc
   LINK_LIBS geoloc::markers geoloc::testing opencv_imgcodecs nlohmann_json::nlohmann_json
   LABELS realdata)
-# Seed 002's markers scenario: 80 repetitions x 2 camera attitudes, rendered and detected
-# (about 1.5-2 minutes on one core).
+# Seed 002's markers scenario: 20 repetitions x 2 camera attitudes, rendered and detected
+# (about 30 s on one core); GEOLOC_MARKER_EVAL_RUNS=80 gives the seed's 80-run table.
 geoloc_add_test(NAME markers/marker_seed_eval
   SRCS marker_seed_eval_test.cc marker_seed_scenario_test_util.cc
   LINK_LIBS geoloc::markers geoloc::marker_scene LABELS slow)
@@ -56,3 +57,5 @@ geoloc_add_library(NAME marker_engine
   PRIVATE_LINK_LIBS geoloc::util absl::str_format)
 geoloc_add_test(NAME markers/marker_engine SRCS marker_engine_test.cc
   LINK_LIBS geoloc::marker_engine geoloc::marker_scene geoloc::geo geoloc::db)
+geoloc_add_test(NAME markers/ground_plane_scale SRCS ground_plane_scale_test.cc
+  LINK_LIBS geoloc::markers)

@@ -9,6 +9,7 @@
 #include <Eigen/Geometry>
 #include <Eigen/SVD>
 
+#include "engine/localization/markers/ground_plane_scale.h"
 #include "engine/localization/markers/line_convergence.h"
 #include "engine/localization/markers/marker_frames.h"
 #include "engine/localization/markers/marker_point_fusion.h"
@@ -85,16 +86,41 @@ SeedRunResult RunSeedScenario(const SeedScenarioOptions& options, const MarkerDe
   const auto dictionary = MarkerDictionaryByName("DICT_4X4_50");
   if (!dictionary.ok()) return {false, "dictionary"};
 
-  // Markers: origin = world frame; the target flat on the floor with some yaw.
+  // The floor: z = A sin(2 pi y / L1 + p1) + x tan(B) sin(2 pi y / L2 + p2) (own stream).
+  std::mt19937_64 terrain_rng(options.seed * 613 + 17);
+  const double l1 = 20 + 20 * uniform(terrain_rng), p1 = 2 * M_PI * uniform(terrain_rng);
+  const double l2 = 20 + 20 * uniform(terrain_rng), p2 = 2 * M_PI * uniform(terrain_rng);
+  const double undulation = options.floor_undulation_m, cross = std::tan(options.floor_cross_slope_deg * kDeg);
+  auto floor_z = [&](double x, double y) {
+    return undulation * std::sin(2 * M_PI * y / l1 + p1) + x * cross * std::sin(2 * M_PI * y / l2 + p2);
+  };
+  auto floor_tilt = [&](double x, double y) {  // rotation taking +z onto the floor normal there
+    const double dzdx = cross * std::sin(2 * M_PI * y / l2 + p2);
+    const double dzdy = undulation * 2 * M_PI / l1 * std::cos(2 * M_PI * y / l1 + p1) +
+                        x * cross * 2 * M_PI / l2 * std::cos(2 * M_PI * y / l2 + p2);
+    return Eigen::Quaterniond(NormalAlignmentRotation(Eigen::Vector3d::UnitZ(), Eigen::Vector3d(-dzdx, -dzdy, 1)));
+  };
+  // Markers flat on the floor: the origin at the world's xy origin, the target with some yaw.
   std::vector<SyntheticMarker> markers(2);
   markers[0].id = kOriginId;
   markers[1].id = kTargetId;
-  markers[1].world_from_marker = Rigid3d(SmallRotation(Eigen::Vector3d(0, 0, 0.3)), SeedTargetTruth());
+  const Eigen::Vector3d target_xy = SeedTargetTruth();
+  markers[0].world_from_marker = Rigid3d(floor_tilt(0, 0), Eigen::Vector3d(0, 0, floor_z(0, 0)));
+  markers[1].world_from_marker =
+      Rigid3d(floor_tilt(target_xy.x(), target_xy.y()) * SmallRotation(Eigen::Vector3d(0, 0, 0.3)),
+              Eigen::Vector3d(target_xy.x(), target_xy.y(), floor_z(target_xy.x(), target_xy.y())));
+  // The target in the origin marker's frame (SeedTargetTruth() on a planar floor).
+  const Eigen::Vector3d truth = markers[0].world_from_marker.Inverse() * markers[1].world_from_marker.translation;
 
   // True keyframes along the right angle: north along x = -offset from y = -3 to y = 18, then
   // east to x = 6.
   const double pitch = (options.look_at_floor ? options.floor_pitch_deg : options.horizon_pitch_deg) * kDeg;
   const double x0 = -options.lateral_offset_m;
+  // Slow height wander (own stream: the other draws do not move with it).
+  std::mt19937_64 height_rng(options.seed * 7919 + 3);
+  const double wander_wavelength = 6 + 6 * uniform(height_rng);
+  const double wander_phase = 2 * M_PI * uniform(height_rng);
+  double walked = 0;
   std::vector<Rigid3d> world_from_cam;
   auto add_leg = [&](const Eigen::Vector2d& from, const Eigen::Vector2d& to) {
     const Eigen::Vector2d d = to - from;
@@ -105,8 +131,11 @@ SeedRunResult RunSeedScenario(const SeedScenarioOptions& options, const MarkerDe
       const Eigen::Vector3d jitter(gauss(rng), gauss(rng), gauss(rng));
       const Eigen::Quaterniond attitude =
           SmallRotation(jitter * options.attitude_jitter_deg * kDeg) * CameraAttitude(heading, pitch);
+      const double wander =
+          options.height_wander_m * std::sin(2 * M_PI * walked / wander_wavelength + wander_phase);
       world_from_cam.emplace_back(attitude.normalized(),
-                                  Eigen::Vector3d(p.x(), p.y(), options.height_m + 0.03 * gauss(rng)));
+                                  Eigen::Vector3d(p.x(), p.y(), floor_z(p.x(), p.y()) + options.height_m + 0.03 * gauss(rng) + wander));
+      walked += d.norm() / steps;
     }
   };
   add_leg({x0, -3.0}, {x0, 18.0});
@@ -141,6 +170,45 @@ SeedRunResult RunSeedScenario(const SeedScenarioOptions& options, const MarkerDe
   }
   std::vector<Rigid3d> vo_from_cam;
   for (const Rigid3d& d : drifted) vo_from_cam.push_back(vo_from_world.TransformPose(d));
+
+  // The VO's floor map points seen from each keyframe (ground_plane_scale only; own stream),
+  // in the VO frame at that keyframe's drift and local scale (VO units per metre
+  // vo_from_world.scale * exp(true_log_scale[k])).
+  std::vector<std::vector<Eigen::Vector3d>> floor_points;
+  if (options.ground_plane_scale || options.ground_plane_tilt) {
+    std::mt19937_64 floor_rng(options.seed * 104729 + 11);
+    std::uniform_real_distribution<double> pixel_u(0, camera.width), pixel_v(0, camera.height);
+    std::uniform_real_distribution<double> clutter_height(0.05, 1.0);
+    std::normal_distribution<double> floor_gauss(0, 1);  // not `gauss`: it caches a draw
+    floor_points.resize(world_from_cam.size());
+    for (size_t k = 0; k < world_from_cam.size(); ++k) {
+      const Eigen::Vector3d c = world_from_cam[k].translation;
+      const double vo_per_metre = vo_from_world.scale * std::exp(true_log_scale[k]);
+      const Rigid3d cam_from_world = world_from_cam[k].Inverse();
+      for (int i = 0; i < options.floor_features_per_keyframe; ++i) {
+        const Eigen::Vector3d ray_cam((pixel_u(floor_rng) - camera.K(0, 2)) / camera.K(0, 0),
+                                      (pixel_v(floor_rng) - camera.K(1, 2)) / camera.K(1, 1), 1);
+        const Eigen::Vector3d ray = (world_from_cam[k].rotation * ray_cam).normalized();
+        const bool is_clutter = uniform(floor_rng) < options.floor_clutter_fraction;
+        const double h = is_clutter ? clutter_height(floor_rng) : 0.0;
+        if (ray.z() > -0.02) continue;  // above the horizon
+        double d = 0;  // where the ray meets the floor (+ h): fixed-point iterations
+        Eigen::Vector3d hit = c;
+        for (int it = 0; it < 4; ++it) {
+          d = (floor_z(hit.x(), hit.y()) + h - c.z()) / ray.z();
+          hit = c + std::max(0.0, d) * ray;
+        }
+        if (!(d > 0.2)) continue;  // clutter at camera height
+        if (d > options.floor_max_distance_m) continue;
+        const double depth_sigma = options.floor_depth_noise_per_m * d * d;
+        const Eigen::Vector3d across = ray.unitOrthogonal();
+        const Eigen::Vector3d across2 = ray.cross(across);
+        const Eigen::Vector3d p = c + (d + depth_sigma * floor_gauss(floor_rng)) * ray +
+                                  0.001 * d * (floor_gauss(floor_rng) * across + floor_gauss(floor_rng) * across2);
+        floor_points[k].push_back(vo_from_cam[k] * (vo_per_metre * (cam_from_world * p)));
+      }
+    }
+  }
 
   // Render + detect where a marker is near and in front; rays in VO.
   const cv::Mat background = MakeTexturedBackground({640, 480}, options.seed * 7 + 1);
@@ -241,7 +309,7 @@ SeedRunResult RunSeedScenario(const SeedScenarioOptions& options, const MarkerDe
     std::vector<Eigen::Vector3d> points;
     for (int i = 0; i < 400; ++i) {
       Eigen::Vector3d p(centre_world.x() + disc(rng), centre_world.y() + disc(rng), 0);
-      if (i % 5 == 0) p.z() = clutter(rng);
+      p.z() = floor_z(p.x(), p.y()) + (i % 5 == 0 ? clutter(rng) : 0.0);
       p += options.map_point_noise_m * Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng));
       points.push_back(vo_from_world * (drift_from_world * p));
     }
@@ -331,21 +399,113 @@ SeedRunResult RunSeedScenario(const SeedScenarioOptions& options, const MarkerDe
         knot.metres_per_vo_unit = 1 / (vo_from_world.scale * std::exp(true_log_scale[knot.keyframe]));
       }
     }
+    std::vector<LogScaleObservation> ground_observations;
+    double reference_height = 0;
+    std::vector<TiltAnchor> tilts = {{closest[0], Eigen::Quaterniond::Identity()}, {closest[1], tilt}};
+    if (options.ground_plane_scale || options.ground_plane_tilt) {
+      // The floor under every keyframe, then the metric camera height at every detection (the
+      // PnP centre along that keyframe's floor normal, in the camera), its median the reference.
+      GroundPlaneScaleOptions go;
+      go.height_sigma_m = options.ground_height_state
+                              ? options.ground_height_white_sigma_m
+                              : std::hypot(options.ground_height_white_sigma_m, options.ground_height_sigma_m);
+      std::vector<std::pair<int, GroundHeight>> ground;
+      std::vector<int> ground_index(vo_from_cam.size(), -1);
+      for (size_t k = 0; k < vo_from_cam.size(); ++k) {
+        go.seed = options.seed * 1000 + k;
+        auto g = MeasureGroundHeight(vo_from_cam[k].translation, floor_points[k], origin_normal, one_scale, go);
+        if (!g.ok()) continue;
+        ground_index[k] = static_cast<int>(ground.size());
+        ground.emplace_back(static_cast<int>(k), *g);
+      }
+      std::vector<double> heights;
+      for (int which = 0; which < 2; ++which) {
+        for (const auto& [k, d] : detections[which]) {
+          const Eigen::Vector3d normal_vo = ground_index[k] >= 0 ? ground[ground_index[k]].second.normal : origin_normal;
+          auto h = MetricCameraHeight(d.pose.cam_from_marker.translation, vo_from_cam[k].rotation.inverse() * normal_vo);
+          if (h.ok()) heights.push_back(*h);
+        }
+      }
+      if (heights.empty()) return {false, "ground plane: no metric camera height"};
+      std::sort(heights.begin(), heights.end());
+      reference_height = heights[heights.size() / 2];
+      result.reference_height_error_m = reference_height - options.height_m;
+      result.ground_keyframes = static_cast<int>(ground.size());
+      if (options.ground_plane_scale) {
+        for (const auto& [k, g] : ground) {
+          auto o = GroundPlaneLogScale(k, g, reference_height, go);
+          if (o.ok()) ground_observations.push_back(*o);
+        }
+      }
+      if (options.ground_plane_tilt) {
+        // Per tilt component: the floor normals of every keyframe, the origin's (zero) and the
+        // target plane's, smoothed as a random walk.
+        const double flatness = options.floor_flatness_deg * kDeg;
+        std::vector<LogScaleObservation> tilt_observations[2];
+        auto add_tilt = [&](int k, const Eigen::Vector2d& w, double sigma) {
+          for (int c = 0; c < 2; ++c) tilt_observations[c].push_back({k, w[c], sigma});
+        };
+        std::vector<Eigen::Vector3d> near_origin_points;  // as AlignMarkerToPlane selects them
+        for (const Eigen::Vector3d& p : origin_points) {
+          if (p.allFinite() && (p - marker_vo[0]).norm() <= pa.radius) near_origin_points.push_back(p);
+        }
+        add_tilt(closest[0], Eigen::Vector2d::Zero(),
+                 std::hypot(PlaneSigmas(near_origin_points, aligned->plane, marker_vo[0]).normal_rad, 0.01 * kDeg));
+        add_tilt(closest[1], FloorTiltVector(target_normal, origin_normal),
+                 std::hypot(PlaneSigmas(near_target, *target_plane, marker_vo[1]).normal_rad, flatness));
+        for (const auto& [k, g] : ground) {
+          add_tilt(k, FloorTiltVector(g.normal, origin_normal), std::hypot(g.normal_sigma_rad, flatness));
+        }
+        LogScaleSmootherOptions to;
+        to.walk_sigma = options.estimator_rotation_walk_deg * kDeg;
+        std::vector<double> smoothed_tilt[2];
+        for (int c = 0; c < 2; ++c) {
+          auto sm = SmoothLogScale(static_cast<int>(vo_from_cam.size()), tilt_observations[c], to);
+          if (!sm.ok()) return {false, "tilt smoother: " + std::string(sm.status().message())};
+          smoothed_tilt[c] = *std::move(sm);
+        }
+        tilts.clear();
+        for (size_t k = 0; k < vo_from_cam.size(); ++k) {
+          tilts.push_back({static_cast<int>(k), FloorTiltRotation(Eigen::Vector2d(smoothed_tilt[0][k], smoothed_tilt[1][k]),
+                                                                  origin_normal)});
+        }
+      }
+    }
     VoPathCorrectionOptions path_options;
-    if (options.smooth_scale) {
-      LogScaleSmootherOptions so;
-      so.walk_sigma = options.estimator_scale_walk;
-      auto smoothed = SmoothLogScale(static_cast<int>(vo_from_cam.size()), observations, so);
+    if (options.smooth_scale || options.ground_plane_scale) {
+      absl::StatusOr<std::vector<double>> smoothed;
+      if (options.ground_plane_scale && options.ground_height_state) {
+        GroundScaleSmootherOptions so;
+        so.walk_sigma = options.estimator_scale_walk;
+        so.height_sigma = options.ground_height_sigma_m / reference_height;
+        so.height_correlation_keyframes = options.ground_height_correlation_m / options.step_m;
+        auto joint = SmoothLogScaleWithGroundHeight(static_cast<int>(vo_from_cam.size()), observations,
+                                                    ground_observations, so);
+        if (joint.ok()) smoothed = std::move(joint->log_scale); else smoothed = joint.status();
+      } else {
+        observations.insert(observations.end(), ground_observations.begin(), ground_observations.end());
+        LogScaleSmootherOptions so;
+        so.walk_sigma = options.estimator_scale_walk;
+        smoothed = SmoothLogScale(static_cast<int>(vo_from_cam.size()), observations, so);
+      }
       if (!smoothed.ok()) return {false, "scale smoother: " + std::string(smoothed.status().message())};
       knots.clear();
       for (size_t k = 0; k < smoothed->size(); ++k) knots.push_back({static_cast<int>(k), std::exp((*smoothed)[k])});
       path_options.scale_half_window = 0;
     }
-    auto corrected = CorrectVoPath(vo_from_cam, closest[0], knots,
-                                   {{closest[0], Eigen::Quaterniond::Identity()}, {closest[1], tilt}},
-                                   path_options);
+    auto corrected = CorrectVoPath(vo_from_cam, closest[0], knots, tilts, path_options);
     if (!corrected.ok()) return {false, "path: " + std::string(corrected.status().message())};
     result.scale_error = corrected->anchor_scale * vo_from_world.scale - 1;
+    if (result.gap_keyframes > 0) {  // diagnostic: the estimated log scale's error over the gap
+      int last_origin = 0;
+      for (const auto& [k, d] : detections[0]) last_origin = std::max(last_origin, k);
+      double sum2 = 0;
+      for (int k = last_origin; k <= last_origin + result.gap_keyframes; ++k) {
+        const double truth = -std::log(vo_from_world.scale) - true_log_scale[k];
+        sum2 += std::pow(std::log(corrected->metres_per_vo_unit[k]) - truth, 2);
+      }
+      result.gap_log_scale_rms = std::sqrt(sum2 / (result.gap_keyframes + 1));
+    }
     // Both markers again, from the corrected (metric) cameras: the covariance-weighted mean.
     Eigen::Vector3d marker_metric[2];
     for (int which = 0; which < 2; ++which) {
@@ -365,8 +525,9 @@ SeedRunResult RunSeedScenario(const SeedScenarioOptions& options, const MarkerDe
     if (!local_from_metric.ok()) return {false, std::string(local_from_metric.status().message())};
     result.target_local = *local_from_metric * marker_metric[1];
   }
-  result.error = result.target_local - SeedTargetTruth();
-  result.distance_error_m = result.target_local.norm() - SeedTargetTruth().norm();
+  result.truth = truth;
+  result.error = result.target_local - truth;
+  result.distance_error_m = result.target_local.norm() - truth.norm();
   result.ok = true;
   return result;
 }
