@@ -6,7 +6,8 @@
 set(GEOLOC_DB_MIGRATIONS
   schema/0001_initial.sql
   schema/0002_dem_tiles.sql
-  schema/0003_reference_counts.sql)
+  schema/0003_reference_counts.sql
+  schema/0004_keyframe_fusion_inputs.sql)
 
 set(_entries "")
 foreach(sql_file ${GEOLOC_DB_MIGRATIONS})
@@ -56,6 +57,7 @@ geoloc_add_library(NAME db
     migrations.cc
     ${_generated}
     record_checks.cc
+    fusion_inputs_codec.cc
     sqlite_database.cc
     sqlite_references.cc
     sqlite_results_log.cc
@@ -66,7 +68,8 @@ geoloc_add_library(NAME db
     results_store.cc
   # SQLite is public: sqlite_statement.h and migrations.h take sqlite3* handles.
   PUBLIC_LINK_LIBS geoloc::util geoloc::map absl::status absl::statusor SQLite::SQLite3
-  PRIVATE_LINK_LIBS absl::strings absl::str_format OpenSSL::Crypto PostgreSQL::PostgreSQL)
+  PRIVATE_LINK_LIBS absl::strings absl::str_format OpenSSL::Crypto PostgreSQL::PostgreSQL
+    nlohmann_json::nlohmann_json)
 
 # A throw-away PostgreSQL server on loopback for tests and benchmarks (initdb + pg_ctl).
 if(GEOLOC_BUILD_TESTS OR GEOLOC_BUILD_BENCHMARKS)

@@ -17,7 +17,7 @@
 namespace geoloc {
 
 // Schema version this build writes and reads (PRAGMA user_version).
-inline constexpr int kSchemaVersion = 3;
+inline constexpr int kSchemaVersion = 4;
 
 struct ReferenceCounts {
   uint64_t ortho_tiles = 0, street_views = 0, landmarks = 0, markers = 0;
@@ -99,6 +99,42 @@ struct ObjectRecord {
   uint32_t observation_count = 0;
 };
 
+// One absolute fix the session fusion took for a keyframe (engine/fusion's Fix, in the map's
+// local ENU frame), as persisted for a resume.
+struct FusionFixRecord {
+  int source = 0;                           // geoloc::FixSource value (engine/fusion)
+  double position_enu[3] = {0, 0, 0};       // camera centre, m
+  double covariance_enu[9] = {0};           // 3x3 row-major, m^2
+  bool has_rotation = false;                // enu_from_cam measured
+  double enu_from_cam_q[4] = {1, 0, 0, 0};  // w, x, y, z
+  double rotation_sigma_rad = 0;
+};
+
+// What the session fusion consumed for one keyframe beyond its KeyframeRecord (whose VO pose,
+// segment and timestamp it also took), exactly as fusion took it, so that a resumed session
+// (server restart, client reconnect) rebuilds the fusion state it had without re-earning its
+// fixes: the GNSS, attitude and height observations in the map's ENU frame (the last two are
+// not in the keyframe record: they come from the gimbal / body attitude through the camera
+// mount and from the barometer / AGL over the DEM), the engines' fixes in the order fusion
+// accepted them (a window re-solve followed them when there was at least one), and the
+// answered position (the session's "latest place", where the next keyframe's attitude is
+// referenced). Stored as one row per (session, seq) of table keyframe_fusion_inputs.
+struct FusionInputsRecord {
+  int64_t session_id = 0;
+  uint64_t seq = 0;  // of a persisted keyframe
+  bool has_gnss = false;
+  double gnss_position_enu[3] = {0, 0, 0};
+  double gnss_horizontal_sigma_m = 0, gnss_vertical_sigma_m = 0;
+  bool has_attitude = false;
+  double attitude_enu_from_cam_q[4] = {1, 0, 0, 0};  // w, x, y, z
+  double attitude_tilt_sigma_rad = 0, attitude_yaw_sigma_rad = 0;
+  bool has_height = false;
+  double height_up_m = 0, height_sigma_m = 0;
+  std::vector<FusionFixRecord> fixes;
+  bool has_answer_position = false;  // WGS84, ellipsoidal height
+  double answer_latitude_deg = 0, answer_longitude_deg = 0, answer_height_m = 0;
+};
+
 // The store. Implementations are thread-safe: every method may be called from any thread.
 // The store: the ReferenceStore lookups (common/map) plus writes and the results log.
 class Database : public ReferenceStore {
@@ -137,6 +173,16 @@ class Database : public ReferenceStore {
   virtual absl::StatusOr<std::vector<KeyframeRecord>> ListKeyframes(int64_t session_id) = 0;
   virtual absl::StatusOr<std::vector<PoseRecord>> ListPoses(int64_t session_id) = 0;
   virtual absl::StatusOr<std::vector<ObjectRecord>> ListObjects(int64_t session_id) = 0;
+  // Inserts or replaces the fusion inputs of (session, seq): NOT_FOUND unless that keyframe is
+  // persisted, INVALID_ARGUMENT for a non-finite value. Durable when it returns OK.
+  virtual absl::Status UpsertFusionInputs(const FusionInputsRecord& inputs) = 0;
+  // UpsertFusionInputs(inputs) and UpsertPose(pose) in one transaction (one commit: a keyframe's
+  // answer and what fusion consumed for it are logged together or not at all).
+  virtual absl::Status UpsertFusionInputsAndPose(const FusionInputsRecord& inputs,
+                                                 const PoseRecord& pose) = 0;
+  // The session's fusion inputs in seq order (keyframes without a row are absent).
+  virtual absl::StatusOr<std::vector<FusionInputsRecord>> ListFusionInputs(
+      int64_t session_id) = 0;
 
   // Flushes the WAL into the main file (used at shutdown).
   virtual absl::Status Checkpoint() = 0;

@@ -8,6 +8,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "common/util/status_macros.h"
+#include "db/fusion_inputs_codec.h"
 #include "db/record_checks.h"
 #include "db/token_hash.h"
 
@@ -86,6 +87,17 @@ CREATE TABLE objects (
   sigma_m DOUBLE PRECISION NOT NULL,
   observation_count BIGINT NOT NULL CHECK (observation_count >= 0),
   PRIMARY KEY (session_id, track_id)
+);
+)sql"},
+    // db/schema/0004_keyframe_fusion_inputs.sql: what fusion consumed per keyframe beyond the
+    // keyframe row (db/fusion_inputs_codec.h), replayed on resume.
+    {2, "0002_keyframe_fusion_inputs", R"sql(
+CREATE TABLE keyframe_fusion_inputs (
+  session_id BIGINT NOT NULL,
+  seq BIGINT NOT NULL CHECK (seq >= 1),
+  inputs TEXT NOT NULL,
+  PRIMARY KEY (session_id, seq),
+  FOREIGN KEY (session_id, seq) REFERENCES keyframes(session_id, seq) ON DELETE CASCADE
 );
 )sql"},
 };
@@ -339,9 +351,10 @@ absl::Status PostgresResultsLog::AppendKeyframe(const KeyframeRecord& keyframe) 
   return MapMissingSession(appended.status(), keyframe.session_id);
 }
 
-absl::Status PostgresResultsLog::UpsertPose(const PoseRecord& pose) {
-  GEOLOC_RETURN_IF_ERROR(internal::CheckFitsInt64(pose.seq, "pose seq"));
-  GEOLOC_RETURN_IF_ERROR(internal::CheckFitsInt64(pose.fix_count, "pose fix_count"));
+namespace {
+
+// $1 .. $24 of kUpsertPoseSql.
+std::vector<PgParam> PoseParams(const PoseRecord& pose) {
   std::vector<PgParam> p = {PgInt(pose.session_id), PgInt(static_cast<int64_t>(pose.seq)),
                             PgInt(pose.status), PgDouble(pose.latitude_deg),
                             PgDouble(pose.longitude_deg), PgDouble(pose.height_m)};
@@ -352,22 +365,31 @@ absl::Status PostgresResultsLog::UpsertPose(const PoseRecord& pose) {
   p.push_back(PgInt(pose.fix_source));
   p.push_back(PgInt(static_cast<int64_t>(pose.fix_count)));
   p.push_back(PgText(pose.reason));
-  auto upserted = ExecForSession(pose.session_id,
-      "INSERT INTO poses (session_id, seq, status, latitude_deg, longitude_deg, height_m, q_w,"
-      " q_x, q_y, q_z, cov_0, cov_1, cov_2, cov_3, cov_4, cov_5, cov_6, cov_7, cov_8,"
-      " heading_sigma_deg, metric_scale, fix_source, fix_count, reason) VALUES ($1, $2, $3,"
-      " $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16, $17, $18, $19, $20, $21,"
-      " $22, $23, $24) ON CONFLICT (session_id, seq) DO UPDATE SET status = excluded.status,"
-      " latitude_deg = excluded.latitude_deg, longitude_deg = excluded.longitude_deg,"
-      " height_m = excluded.height_m, q_w = excluded.q_w, q_x = excluded.q_x,"
-      " q_y = excluded.q_y, q_z = excluded.q_z, cov_0 = excluded.cov_0,"
-      " cov_1 = excluded.cov_1, cov_2 = excluded.cov_2, cov_3 = excluded.cov_3,"
-      " cov_4 = excluded.cov_4, cov_5 = excluded.cov_5, cov_6 = excluded.cov_6,"
-      " cov_7 = excluded.cov_7, cov_8 = excluded.cov_8,"
-      " heading_sigma_deg = excluded.heading_sigma_deg, metric_scale = excluded.metric_scale,"
-      " fix_source = excluded.fix_source, fix_count = excluded.fix_count,"
-      " reason = excluded.reason",
-      p);
+  return p;
+}
+
+constexpr char kUpsertPoseSql[] =
+    "INSERT INTO poses (session_id, seq, status, latitude_deg, longitude_deg, height_m, q_w,"
+    " q_x, q_y, q_z, cov_0, cov_1, cov_2, cov_3, cov_4, cov_5, cov_6, cov_7, cov_8,"
+    " heading_sigma_deg, metric_scale, fix_source, fix_count, reason) VALUES ($1, $2, $3,"
+    " $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16, $17, $18, $19, $20, $21,"
+    " $22, $23, $24) ON CONFLICT (session_id, seq) DO UPDATE SET status = excluded.status,"
+    " latitude_deg = excluded.latitude_deg, longitude_deg = excluded.longitude_deg,"
+    " height_m = excluded.height_m, q_w = excluded.q_w, q_x = excluded.q_x,"
+    " q_y = excluded.q_y, q_z = excluded.q_z, cov_0 = excluded.cov_0,"
+    " cov_1 = excluded.cov_1, cov_2 = excluded.cov_2, cov_3 = excluded.cov_3,"
+    " cov_4 = excluded.cov_4, cov_5 = excluded.cov_5, cov_6 = excluded.cov_6,"
+    " cov_7 = excluded.cov_7, cov_8 = excluded.cov_8,"
+    " heading_sigma_deg = excluded.heading_sigma_deg, metric_scale = excluded.metric_scale,"
+    " fix_source = excluded.fix_source, fix_count = excluded.fix_count,"
+    " reason = excluded.reason";
+
+}  // namespace
+
+absl::Status PostgresResultsLog::UpsertPose(const PoseRecord& pose) {
+  GEOLOC_RETURN_IF_ERROR(internal::CheckFitsInt64(pose.seq, "pose seq"));
+  GEOLOC_RETURN_IF_ERROR(internal::CheckFitsInt64(pose.fix_count, "pose fix_count"));
+  auto upserted = ExecForSession(pose.session_id, kUpsertPoseSql, PoseParams(pose));
   return MapMissingSession(upserted.status(), pose.session_id);
 }
 
@@ -466,6 +488,63 @@ absl::StatusOr<std::vector<ObjectRecord>> PostgresResultsLog::ListObjects(int64_
     o.observation_count = static_cast<uint32_t>(r.Int64(row, 6));
   }
   return objects;
+}
+
+absl::Status PostgresResultsLog::UpsertFusionInputs(const FusionInputsRecord& inputs) {
+  GEOLOC_RETURN_IF_ERROR(internal::CheckFusionInputs(inputs));
+  // One statement (one implicit transaction); the foreign key to the keyframe row makes a
+  // keyframe (or session) that is not persisted NOT_FOUND.
+  auto upserted = ExecForSession(inputs.session_id,
+      "INSERT INTO keyframe_fusion_inputs (session_id, seq, inputs) VALUES ($1, $2, $3)"
+      " ON CONFLICT (session_id, seq) DO UPDATE SET inputs = excluded.inputs",
+      {PgInt(inputs.session_id), PgInt(static_cast<int64_t>(inputs.seq)),
+       PgText(internal::EncodeFusionInputs(inputs))});
+  if (absl::IsNotFound(upserted.status())) {
+    return absl::NotFoundError(absl::StrCat("keyframe seq ", inputs.seq, " of session ",
+                                            inputs.session_id, " is not persisted"));
+  }
+  return upserted.status();
+}
+
+absl::Status PostgresResultsLog::UpsertFusionInputsAndPose(const FusionInputsRecord& inputs,
+                                                           const PoseRecord& pose) {
+  GEOLOC_RETURN_IF_ERROR(internal::CheckFusionInputs(inputs));
+  GEOLOC_RETURN_IF_ERROR(internal::CheckFitsInt64(pose.seq, "pose seq"));
+  GEOLOC_RETURN_IF_ERROR(internal::CheckFitsInt64(pose.fix_count, "pose fix_count"));
+  // One statement, so one transaction and one commit: the inputs in a data-modifying WITH
+  // (executed whether or not the pose insert reads it), then the pose.
+  std::vector<PgParam> params = PoseParams(pose);
+  params.push_back(PgInt(inputs.session_id));
+  params.push_back(PgInt(static_cast<int64_t>(inputs.seq)));
+  params.push_back(PgText(internal::EncodeFusionInputs(inputs)));
+  auto upserted = ExecForSession(
+      pose.session_id,
+      absl::StrCat("WITH f AS (INSERT INTO keyframe_fusion_inputs (session_id, seq, inputs)"
+                   " VALUES ($25, $26, $27) ON CONFLICT (session_id, seq) DO UPDATE SET"
+                   " inputs = excluded.inputs RETURNING 1) ",
+                   kUpsertPoseSql),
+      params);
+  if (absl::IsNotFound(upserted.status())) {
+    return absl::NotFoundError(absl::StrCat("keyframe seq ", inputs.seq, " of session ",
+                                            inputs.session_id, " is not persisted"));
+  }
+  return upserted.status();
+}
+
+absl::StatusOr<std::vector<FusionInputsRecord>> PostgresResultsLog::ListFusionInputs(
+    int64_t session_id) {
+  GEOLOC_ASSIGN_OR_RETURN(PgResult r, Exec("SELECT seq, inputs FROM keyframe_fusion_inputs"
+                                           " WHERE session_id = $1 ORDER BY seq",
+                                           {PgInt(session_id)}));
+  std::vector<FusionInputsRecord> out;
+  out.reserve(static_cast<size_t>(r.rows()));
+  for (int row = 0; row < r.rows(); ++row) {
+    GEOLOC_ASSIGN_OR_RETURN(FusionInputsRecord f,
+                            internal::DecodeFusionInputs(r.Text(row, 1), session_id,
+                                                         static_cast<uint64_t>(r.Int64(row, 0))));
+    out.push_back(std::move(f));
+  }
+  return out;
 }
 
 absl::StatusOr<std::vector<SessionSummary>> PostgresResultsLog::ListSessions() {

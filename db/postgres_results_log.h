@@ -12,7 +12,7 @@
 //
 // Writer claim: ClaimSessionWriter opens a connection dedicated to the session and takes the
 // session-level advisory lock (kAdvisoryLockClass, low 32 bits of the session id) on it; the
-// session's writes (AppendKeyframe, UpsertPose, UpsertObject, EndSession) then run on that
+// session's writes (AppendKeyframe, UpsertPose, UpsertFusionInputs, UpsertObject, EndSession) then run on that
 // connection. ReleaseSessionWriter closes it. When the process dies, PostgreSQL finishes (or
 // rolls back) the statement in flight on that connection, then sees the socket closed (the
 // kernel closes it on SIGKILL; TCP keepalives cover a vanished host) and drops the lock: so a
@@ -45,7 +45,7 @@
 namespace geoloc {
 
 // Schema version of the PostgreSQL results log this build writes and reads.
-inline constexpr int kPostgresResultsSchemaVersion = 1;
+inline constexpr int kPostgresResultsSchemaVersion = 2;
 // Advisory lock class ("GEOL") of the session writer claims.
 inline constexpr int32_t kAdvisoryLockClass = 0x47454f4c;
 
@@ -69,6 +69,10 @@ class PostgresResultsLog : public ResultsLog {
   absl::StatusOr<std::vector<KeyframeRecord>> ListKeyframes(int64_t session_id) override;
   absl::StatusOr<std::vector<PoseRecord>> ListPoses(int64_t session_id) override;
   absl::StatusOr<std::vector<ObjectRecord>> ListObjects(int64_t session_id) override;
+  absl::Status UpsertFusionInputs(const FusionInputsRecord& inputs) override;
+  absl::Status UpsertFusionInputsAndPose(const FusionInputsRecord& inputs,
+                                         const PoseRecord& pose) override;
+  absl::StatusOr<std::vector<FusionInputsRecord>> ListFusionInputs(int64_t session_id) override;
   absl::StatusOr<std::vector<SessionSummary>> ListSessions() override;
   absl::StatusOr<ResultsCounts> CountResults() override;
   absl::Status ClaimSessionWriter(int64_t session_id, double wait_s) override;

@@ -1,4 +1,4 @@
-// AppendKeyframe (+ the pose upsert that follows it in the server) latency, SQLite vs
+// AppendKeyframe (+ the fusion inputs and pose upserts that follow it in the server) latency, SQLite vs
 // PostgreSQL, each durable on return: SQLite a WAL file with synchronous=FULL; PostgreSQL a
 // real local server (db/postgres_test_util.h, fsync on, synchronous_commit on) over loopback
 // TCP. Threads(N): N sessions appending at once (SQLite serialises on its one connection;
@@ -133,6 +133,59 @@ void BM_AppendKeyframeAndPose(benchmark::State& state, const std::string& kind, 
   state.SetItemsProcessed(state.iterations());
 }
 
+// What the server writes per answered keyframe since issue 10 item 4: the keyframe, then its
+// pose with its fusion inputs (GNSS, attitude and height observations and two fixes with
+// rotation) in one transaction.
+void BM_AppendKeyframeInputsAndPose(benchmark::State& state, const std::string& kind, bool claim) {
+  Run* run = GetRun(kind, claim, state.threads());  // shared with BM_AppendKeyframeAndPose
+  ResultsLog* log = run->backend.log.get();
+  if (log == nullptr) {
+    for (auto _ : state) state.SkipWithError(run->backend.error.c_str());
+    return;
+  }
+  const int64_t session = run->sessions[static_cast<size_t>(state.thread_index())];
+  uint64_t seq = log->GetSession(session)->last_seq;
+  FusionInputsRecord inputs;
+  inputs.session_id = session;
+  inputs.has_gnss = inputs.has_attitude = inputs.has_height = inputs.has_answer_position = true;
+  inputs.gnss_position_enu[0] = 12.345678901234;
+  inputs.gnss_horizontal_sigma_m = 1.5;
+  inputs.gnss_vertical_sigma_m = 3;
+  inputs.attitude_enu_from_cam_q[0] = 0.9238795325112867;
+  inputs.attitude_enu_from_cam_q[1] = 0.3826834323650898;
+  inputs.attitude_tilt_sigma_rad = 0.017453292519943295;
+  inputs.height_up_m = 3.0123456789;
+  inputs.height_sigma_m = 0.3;
+  inputs.answer_latitude_deg = 47.3769123456789;
+  inputs.answer_longitude_deg = 8.5417123456789;
+  inputs.answer_height_m = 453.0123456789;
+  FusionFixRecord fix;
+  fix.source = 4;
+  for (int i = 0; i < 9; ++i) fix.covariance_enu[i] = i % 4 == 0 ? 0.0012345678901 : 1.2345e-5;
+  fix.has_rotation = true;
+  fix.rotation_sigma_rad = 0.0034906585039886592;
+  inputs.fixes = {fix, fix};
+  for (auto _ : state) {
+    KeyframeRecord k;
+    k.session_id = session;
+    k.seq = ++seq;
+    k.timestamp_s = 0.25 * static_cast<double>(seq);
+    k.received_unix_s = 1.7e9 + static_cast<double>(seq);
+    k.image_bytes = 40000;
+    if (!log->AppendKeyframe(k).ok()) state.SkipWithError("AppendKeyframe failed");
+    inputs.seq = seq;
+    PoseRecord p;
+    p.session_id = session;
+    p.seq = seq;
+    p.status = 2;
+    p.reason = "fused";
+    if (!log->UpsertFusionInputsAndPose(inputs, p).ok()) {
+      state.SkipWithError("UpsertFusionInputsAndPose failed");
+    }
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+
 void BM_AppendKeyframe(benchmark::State& state, const std::string& kind) {
   Backend b = Open(kind);
   if (b.log == nullptr) {
@@ -161,6 +214,10 @@ BENCHMARK_CAPTURE(BM_AppendKeyframeAndPose, postgres_pool, std::string("postgres
     ->UseRealTime()->Threads(1)->Threads(4);
 BENCHMARK_CAPTURE(BM_AppendKeyframeAndPose, postgres_claimed, std::string("postgres"), true)
     ->UseRealTime()->Threads(1)->Threads(4);
+BENCHMARK_CAPTURE(BM_AppendKeyframeInputsAndPose, sqlite, std::string("sqlite"), false)
+    ->UseRealTime()->Threads(1);
+BENCHMARK_CAPTURE(BM_AppendKeyframeInputsAndPose, postgres_claimed, std::string("postgres"), true)
+    ->UseRealTime()->Threads(1);
 
 }  // namespace
 }  // namespace geoloc

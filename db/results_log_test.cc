@@ -3,6 +3,7 @@
 // db/postgres_test_util.h; the PostgreSQL cases skip, visibly, when its binaries are absent).
 // Then what only the shared store has: schema versioning, the cluster-wide writer claim, the
 // split store's routing and the URL errors.
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -387,6 +388,175 @@ TEST_P(ResultsLogStoreTest, DoublesRoundTripExactly) {
     EXPECT_EQ((*keyframes)[i].timestamp_s, values[i]) << i;
     EXPECT_EQ(std::signbit((*keyframes)[i].gnss_latitude_deg), std::signbit(values[i])) << i;
   }
+}
+
+// A record with every part set, from awkward doubles (so the stored text must round-trip them).
+FusionInputsRecord FullFusionInputs(int64_t session_id, uint64_t seq) {
+  FusionInputsRecord f;
+  f.session_id = session_id;
+  f.seq = seq;
+  f.has_gnss = true;
+  f.gnss_position_enu[0] = 0.1;
+  f.gnss_position_enu[1] = -1.0 / 3.0;
+  f.gnss_position_enu[2] = 1e-300;
+  f.gnss_horizontal_sigma_m = 2.0000000000000004;
+  f.gnss_vertical_sigma_m = 3;
+  f.has_attitude = true;
+  const double q[4] = {0.96592582628906831, 0.0, -0.25881904510252074, 4.9406564584124654e-324};
+  std::copy(q, q + 4, f.attitude_enu_from_cam_q);
+  f.attitude_tilt_sigma_rad = 0.017453292519943295;
+  f.attitude_yaw_sigma_rad = 0;
+  f.has_height = true;
+  f.height_up_m = 12.345678901234567;
+  f.height_sigma_m = 0.3;
+  FusionFixRecord marker;
+  marker.source = 4;
+  const double p[3] = {100.25, -7.0 / 9.0, 1.7976931348623157e308};
+  std::copy(p, p + 3, marker.position_enu);
+  for (int i = 0; i < 9; ++i) marker.covariance_enu[i] = (i % 4 == 0 ? 0.04 : 1e-5 * (i + 1) / 7.0);
+  marker.has_rotation = true;
+  std::copy(q, q + 4, marker.enu_from_cam_q);
+  marker.rotation_sigma_rad = 0.0031415926535897933;
+  FusionFixRecord ortho;  // position only
+  ortho.source = 1;
+  ortho.position_enu[0] = -5.5;
+  for (int i = 0; i < 9; ++i) ortho.covariance_enu[i] = (i % 4 == 0 ? 1.0 / 3.0 : 0);
+  ortho.rotation_sigma_rad = 0.02;
+  f.fixes = {marker, ortho};
+  f.has_answer_position = true;
+  f.answer_latitude_deg = 47.376900000000006;
+  f.answer_longitude_deg = -8.5417;
+  f.answer_height_m = 450.12345678901234;
+  return f;
+}
+
+void ExpectSameFusionInputs(const FusionInputsRecord& a, const FusionInputsRecord& b) {
+  EXPECT_EQ(a.session_id, b.session_id);
+  EXPECT_EQ(a.seq, b.seq);
+  EXPECT_EQ(a.has_gnss, b.has_gnss);
+  for (int i = 0; i < 3; ++i) EXPECT_EQ(a.gnss_position_enu[i], b.gnss_position_enu[i]) << i;
+  EXPECT_EQ(a.gnss_horizontal_sigma_m, b.gnss_horizontal_sigma_m);
+  EXPECT_EQ(a.gnss_vertical_sigma_m, b.gnss_vertical_sigma_m);
+  EXPECT_EQ(a.has_attitude, b.has_attitude);
+  for (int i = 0; i < 4; ++i) EXPECT_EQ(a.attitude_enu_from_cam_q[i], b.attitude_enu_from_cam_q[i]);
+  EXPECT_EQ(a.attitude_tilt_sigma_rad, b.attitude_tilt_sigma_rad);
+  EXPECT_EQ(a.attitude_yaw_sigma_rad, b.attitude_yaw_sigma_rad);
+  EXPECT_EQ(a.has_height, b.has_height);
+  EXPECT_EQ(a.height_up_m, b.height_up_m);
+  EXPECT_EQ(a.height_sigma_m, b.height_sigma_m);
+  ASSERT_EQ(a.fixes.size(), b.fixes.size());
+  for (size_t k = 0; k < a.fixes.size(); ++k) {
+    const FusionFixRecord &x = a.fixes[k], &y = b.fixes[k];
+    EXPECT_EQ(x.source, y.source) << k;
+    for (int i = 0; i < 3; ++i) EXPECT_EQ(x.position_enu[i], y.position_enu[i]) << k;
+    for (int i = 0; i < 9; ++i) EXPECT_EQ(x.covariance_enu[i], y.covariance_enu[i]) << k;
+    EXPECT_EQ(x.has_rotation, y.has_rotation) << k;
+    for (int i = 0; i < 4; ++i) EXPECT_EQ(x.enu_from_cam_q[i], y.enu_from_cam_q[i]) << k;
+    EXPECT_EQ(x.rotation_sigma_rad, y.rotation_sigma_rad) << k;
+  }
+  EXPECT_EQ(a.has_answer_position, b.has_answer_position);
+  EXPECT_EQ(a.answer_latitude_deg, b.answer_latitude_deg);
+  EXPECT_EQ(a.answer_longitude_deg, b.answer_longitude_deg);
+  EXPECT_EQ(a.answer_height_m, b.answer_height_m);
+}
+
+TEST_P(ResultsLogStoreTest, FusionInputsRoundTripExactlyInSeqOrder) {
+  const int64_t session = db_->CreateSession(Session("f"))->id;
+  const int64_t other = db_->CreateSession(Session("g"))->id;
+  for (uint64_t seq = 1; seq <= 4; ++seq) ASSERT_TRUE(db_->AppendKeyframe(Keyframe(session, seq)).ok());
+  ASSERT_TRUE(db_->AppendKeyframe(Keyframe(other, 1)).ok());
+  // Written out of order; keyframe 2 has none (persisted, never answered), keyframe 1 only the
+  // bare minimum (a degraded answer: no observation, no fix).
+  const FusionInputsRecord full = FullFusionInputs(session, 3);
+  ASSERT_TRUE(db_->UpsertFusionInputs(full).ok());
+  FusionInputsRecord bare;
+  bare.session_id = session;
+  bare.seq = 1;
+  ASSERT_TRUE(db_->UpsertFusionInputs(bare).ok());
+  FusionInputsRecord first_try = FullFusionInputs(session, 4);
+  first_try.fixes.clear();
+  ASSERT_TRUE(db_->UpsertFusionInputs(first_try).ok());
+  const FusionInputsRecord replaced = FullFusionInputs(session, 4);  // answered again: replaced
+  ASSERT_TRUE(db_->UpsertFusionInputs(replaced).ok());
+
+  auto listed = db_->ListFusionInputs(session);
+  ASSERT_TRUE(listed.ok()) << listed.status();
+  ASSERT_EQ(listed->size(), 3u);
+  ExpectSameFusionInputs((*listed)[0], bare);
+  ExpectSameFusionInputs((*listed)[1], full);
+  ExpectSameFusionInputs((*listed)[2], replaced);
+  EXPECT_EQ((*listed)[2].fixes.size(), 2u);
+  auto none = db_->ListFusionInputs(other);
+  ASSERT_TRUE(none.ok()) << none.status();
+  EXPECT_TRUE(none->empty());
+}
+
+TEST_P(ResultsLogStoreTest, FusionInputsNeedAPersistedKeyframeAndFiniteValues) {
+  const int64_t session = db_->CreateSession(Session("h"))->id;
+  ASSERT_TRUE(db_->AppendKeyframe(Keyframe(session, 1)).ok());
+  FusionInputsRecord f = FullFusionInputs(session, 2);  // keyframe 2 is not persisted
+  absl::Status s = db_->UpsertFusionInputs(f);
+  EXPECT_EQ(s.code(), absl::StatusCode::kNotFound) << s;
+  EXPECT_NE(s.message().find("not persisted"), std::string::npos) << s;
+  f = FullFusionInputs(session + 100, 1);  // no such session
+  EXPECT_EQ(db_->UpsertFusionInputs(f).code(), absl::StatusCode::kNotFound);
+  f = FullFusionInputs(session, 0);
+  EXPECT_EQ(db_->UpsertFusionInputs(f).code(), absl::StatusCode::kInvalidArgument);
+  f = FullFusionInputs(session, 1);
+  f.fixes[1].covariance_enu[4] = std::nan("");
+  s = db_->UpsertFusionInputs(f);
+  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument) << s;
+  EXPECT_NE(s.message().find("fix covariance"), std::string::npos) << s;
+  f = FullFusionInputs(session, 1);
+  f.height_up_m = INFINITY;
+  EXPECT_EQ(db_->UpsertFusionInputs(f).code(), absl::StatusCode::kInvalidArgument);
+  f = FullFusionInputs(session, 1);
+  f.answer_latitude_deg = 91;
+  EXPECT_EQ(db_->UpsertFusionInputs(f).code(), absl::StatusCode::kInvalidArgument);
+  // Nothing of the refused writes was stored.
+  auto listed = db_->ListFusionInputs(session);
+  ASSERT_TRUE(listed.ok()) << listed.status();
+  EXPECT_TRUE(listed->empty());
+}
+
+TEST_P(ResultsLogStoreTest, FusionInputsAndPoseAreLoggedTogetherOrNotAtAll) {
+  const int64_t session = db_->CreateSession(Session("i"))->id;
+  ASSERT_TRUE(db_->AppendKeyframe(Keyframe(session, 1)).ok());
+  PoseRecord pose;
+  pose.session_id = session;
+  pose.seq = 1;
+  pose.status = 3;
+  pose.latitude_deg = 47.1;
+  pose.fix_count = 2;
+  pose.reason = "fused";
+  const FusionInputsRecord inputs = FullFusionInputs(session, 1);
+  ASSERT_TRUE(db_->UpsertFusionInputsAndPose(inputs, pose).ok());
+  auto poses = db_->ListPoses(session);
+  ASSERT_TRUE(poses.ok()) << poses.status();
+  ASSERT_EQ(poses->size(), 1u);
+  EXPECT_EQ(poses->front().latitude_deg, 47.1);
+  EXPECT_EQ(poses->front().fix_count, 2u);
+  auto listed = db_->ListFusionInputs(session);
+  ASSERT_TRUE(listed.ok()) << listed.status();
+  ASSERT_EQ(listed->size(), 1u);
+  ExpectSameFusionInputs(listed->front(), inputs);
+
+  // Keyframe 2 is not persisted: neither row is written (the pose alone would have been).
+  PoseRecord pose2 = pose;
+  pose2.seq = 2;
+  const absl::Status refused = db_->UpsertFusionInputsAndPose(FullFusionInputs(session, 2), pose2);
+  EXPECT_EQ(refused.code(), absl::StatusCode::kNotFound) << refused;
+  // Bad inputs: nothing written either.
+  FusionInputsRecord bad = FullFusionInputs(session, 1);
+  bad.gnss_position_enu[1] = std::nan("");
+  PoseRecord moved = pose;
+  moved.latitude_deg = 48;
+  EXPECT_EQ(db_->UpsertFusionInputsAndPose(bad, moved).code(), absl::StatusCode::kInvalidArgument);
+  poses = db_->ListPoses(session);
+  ASSERT_TRUE(poses.ok()) << poses.status();
+  ASSERT_EQ(poses->size(), 1u);
+  EXPECT_EQ(poses->front().latitude_deg, 47.1);
+  EXPECT_EQ(db_->ListFusionInputs(session)->size(), 1u);
 }
 
 INSTANTIATE_TEST_SUITE_P(Backends, ResultsLogStoreTest, ::testing::Values("sqlite", "postgres"),

@@ -2,7 +2,7 @@
 // lives apart from the map:
 //   map     a SQLite file per region (reference data, footprint R*Tree, DEM), read at serve
 //           time, copied onto every host / volume;
-//   results sessions, keyframes, poses, objects, in a store named by URL:
+//   results sessions, keyframes (and their fusion inputs), poses, objects, in a store named by URL:
 //             ""                      the map file itself (one host; today's default)
 //             sqlite:///abs/path      a separate SQLite file (one host)
 //             postgresql://user@host:port/db[?...]  (postgres:// too) a PostgreSQL database
@@ -38,6 +38,11 @@ class ResultsLog {
   virtual absl::StatusOr<std::vector<KeyframeRecord>> ListKeyframes(int64_t session_id) = 0;
   virtual absl::StatusOr<std::vector<PoseRecord>> ListPoses(int64_t session_id) = 0;
   virtual absl::StatusOr<std::vector<ObjectRecord>> ListObjects(int64_t session_id) = 0;
+  virtual absl::Status UpsertFusionInputs(const FusionInputsRecord& inputs) = 0;
+  virtual absl::Status UpsertFusionInputsAndPose(const FusionInputsRecord& inputs,
+                                                 const PoseRecord& pose) = 0;
+  virtual absl::StatusOr<std::vector<FusionInputsRecord>> ListFusionInputs(
+      int64_t session_id) = 0;
   // As SqliteDatabase's extras (geoloc-map sessions / info).
   virtual absl::StatusOr<std::vector<SessionSummary>> ListSessions() = 0;
   virtual absl::StatusOr<ResultsCounts> CountResults() = 0;
@@ -72,6 +77,15 @@ class SqliteResultsLog : public ResultsLog {
   }
   absl::StatusOr<std::vector<ObjectRecord>> ListObjects(int64_t id) override {
     return db_->ListObjects(id);
+  }
+  absl::Status UpsertFusionInputs(const FusionInputsRecord& f) override {
+    return db_->UpsertFusionInputs(f);
+  }
+  absl::Status UpsertFusionInputsAndPose(const FusionInputsRecord& f, const PoseRecord& p) override {
+    return db_->UpsertFusionInputsAndPose(f, p);
+  }
+  absl::StatusOr<std::vector<FusionInputsRecord>> ListFusionInputs(int64_t id) override {
+    return db_->ListFusionInputs(id);
   }
   absl::StatusOr<std::vector<SessionSummary>> ListSessions() override {
     return db_->ListSessions();
@@ -161,6 +175,15 @@ class SplitDatabase : public Database {
   }
   absl::StatusOr<std::vector<ObjectRecord>> ListObjects(int64_t id) override {
     return results_->ListObjects(id);
+  }
+  absl::Status UpsertFusionInputs(const FusionInputsRecord& f) override {
+    return results_->UpsertFusionInputs(f);
+  }
+  absl::Status UpsertFusionInputsAndPose(const FusionInputsRecord& f, const PoseRecord& p) override {
+    return results_->UpsertFusionInputsAndPose(f, p);
+  }
+  absl::StatusOr<std::vector<FusionInputsRecord>> ListFusionInputs(int64_t id) override {
+    return results_->ListFusionInputs(id);
   }
   absl::Status Checkpoint() override { return map_->Checkpoint(); }
   absl::Status ClaimSessionWriter(int64_t id, double wait_s) override {

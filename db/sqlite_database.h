@@ -83,6 +83,10 @@ class SqliteDatabase : public Database {
   absl::StatusOr<std::vector<KeyframeRecord>> ListKeyframes(int64_t session_id) override;
   absl::StatusOr<std::vector<PoseRecord>> ListPoses(int64_t session_id) override;
   absl::StatusOr<std::vector<ObjectRecord>> ListObjects(int64_t session_id) override;
+  absl::Status UpsertFusionInputs(const FusionInputsRecord& inputs) override;
+  absl::Status UpsertFusionInputsAndPose(const FusionInputsRecord& inputs,
+                                         const PoseRecord& pose) override;
+  absl::StatusOr<std::vector<FusionInputsRecord>> ListFusionInputs(int64_t session_id) override;
 
   absl::Status Checkpoint() override;
 
@@ -109,6 +113,9 @@ class SqliteDatabase : public Database {
                                      const EnuBox& box);
   absl::StatusOr<EnuBox> GetFootprintLocked(ReferenceKind kind, int64_t reference_id);
   absl::Status CheckSessionExistsLocked(int64_t session_id);
+  // The results-log writes inside a transaction the caller holds.
+  absl::Status UpsertPoseLocked(const PoseRecord& pose);
+  absl::Status UpsertFusionInputsLocked(const FusionInputsRecord& inputs, const std::string& encoded);
 
   std::mutex mutex_;
   sqlite3* db_;  // owned; closed in the destructor

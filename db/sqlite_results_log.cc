@@ -1,10 +1,11 @@
-// SqliteDatabase, part 3: the results log (sessions, keyframes, poses, objects). AppendKeyframe
+// SqliteDatabase, part 3: the results log (sessions, keyframes, fusion inputs, poses, objects). AppendKeyframe
 // inserts the keyframe and advances sessions.last_seq in one transaction, committed (WAL,
 // synchronous=FULL) before it returns.
 #include <string>
 
 #include "absl/strings/str_cat.h"
 #include "common/util/status_macros.h"
+#include "db/fusion_inputs_codec.h"
 #include "db/record_checks.h"
 #include "db/sqlite_database.h"
 #include "db/sqlite_statement.h"
@@ -163,6 +164,11 @@ absl::Status SqliteDatabase::UpsertPose(const PoseRecord& pose) {
   GEOLOC_RETURN_IF_ERROR(internal::CheckFitsInt64(pose.fix_count, "pose fix_count"));
   std::lock_guard<std::mutex> lock(mutex_);
   GEOLOC_ASSIGN_OR_RETURN(Transaction transaction, Transaction::Begin(db_));
+  GEOLOC_RETURN_IF_ERROR(UpsertPoseLocked(pose));
+  return transaction.Commit();
+}
+
+absl::Status SqliteDatabase::UpsertPoseLocked(const PoseRecord& pose) {
   GEOLOC_RETURN_IF_ERROR(CheckSessionExistsLocked(pose.session_id));
   GEOLOC_ASSIGN_OR_RETURN(Statement upsert, Statement::Prepare(db_,
       "INSERT OR REPLACE INTO poses (session_id, seq, status, latitude_deg, longitude_deg,"
@@ -178,13 +184,12 @@ absl::Status SqliteDatabase::UpsertPose(const PoseRecord& pose) {
       .BindDouble(6, pose.height_m);
   for (int i = 0; i < 4; ++i) upsert.BindDouble(7 + i, pose.enu_from_cam_q[i]);
   for (int i = 0; i < 9; ++i) upsert.BindDouble(11 + i, pose.covariance_enu[i]);
-  GEOLOC_RETURN_IF_ERROR(upsert.BindDouble(20, pose.heading_sigma_deg)
-                             .BindDouble(21, pose.metric_scale)
-                             .BindInt64(22, pose.fix_source)
-                             .BindInt64(23, static_cast<int64_t>(pose.fix_count))
-                             .BindText(24, pose.reason)
-                             .Run());
-  return transaction.Commit();
+  return upsert.BindDouble(20, pose.heading_sigma_deg)
+      .BindDouble(21, pose.metric_scale)
+      .BindInt64(22, pose.fix_source)
+      .BindInt64(23, static_cast<int64_t>(pose.fix_count))
+      .BindText(24, pose.reason)
+      .Run();
 }
 
 absl::Status SqliteDatabase::UpsertObject(const ObjectRecord& object) {
@@ -293,6 +298,67 @@ absl::StatusOr<std::vector<ObjectRecord>> SqliteDatabase::ListObjects(int64_t se
     o.observation_count = static_cast<uint32_t>(select.ColumnInt64(6));
   }
   return objects;
+}
+
+absl::Status SqliteDatabase::UpsertFusionInputs(const FusionInputsRecord& inputs) {
+  GEOLOC_RETURN_IF_ERROR(internal::CheckFusionInputs(inputs));
+  const std::string encoded = internal::EncodeFusionInputs(inputs);
+  std::lock_guard<std::mutex> lock(mutex_);
+  GEOLOC_ASSIGN_OR_RETURN(Transaction transaction, Transaction::Begin(db_));
+  GEOLOC_RETURN_IF_ERROR(UpsertFusionInputsLocked(inputs, encoded));
+  return transaction.Commit();
+}
+
+absl::Status SqliteDatabase::UpsertFusionInputsAndPose(const FusionInputsRecord& inputs,
+                                                       const PoseRecord& pose) {
+  GEOLOC_RETURN_IF_ERROR(internal::CheckFusionInputs(inputs));
+  GEOLOC_RETURN_IF_ERROR(internal::CheckFitsInt64(pose.seq, "pose seq"));
+  GEOLOC_RETURN_IF_ERROR(internal::CheckFitsInt64(pose.fix_count, "pose fix_count"));
+  const std::string encoded = internal::EncodeFusionInputs(inputs);
+  std::lock_guard<std::mutex> lock(mutex_);
+  GEOLOC_ASSIGN_OR_RETURN(Transaction transaction, Transaction::Begin(db_));
+  GEOLOC_RETURN_IF_ERROR(UpsertFusionInputsLocked(inputs, encoded));
+  GEOLOC_RETURN_IF_ERROR(UpsertPoseLocked(pose));
+  return transaction.Commit();
+}
+
+absl::Status SqliteDatabase::UpsertFusionInputsLocked(const FusionInputsRecord& inputs,
+                                                      const std::string& encoded) {
+  GEOLOC_RETURN_IF_ERROR(CheckSessionExistsLocked(inputs.session_id));
+  GEOLOC_ASSIGN_OR_RETURN(Statement keyframe, Statement::Prepare(db_,
+      "SELECT 1 FROM keyframes WHERE session_id = ?1 AND seq = ?2"));
+  keyframe.BindInt64(1, inputs.session_id).BindInt64(2, static_cast<int64_t>(inputs.seq));
+  GEOLOC_ASSIGN_OR_RETURN(bool persisted, keyframe.Step());
+  if (!persisted) {
+    return absl::NotFoundError(absl::StrCat("keyframe seq ", inputs.seq, " of session ",
+                                            inputs.session_id, " is not persisted"));
+  }
+  GEOLOC_ASSIGN_OR_RETURN(Statement upsert, Statement::Prepare(db_,
+      "INSERT OR REPLACE INTO keyframe_fusion_inputs (session_id, seq, inputs)"
+      " VALUES (?1, ?2, ?3)"));
+  return upsert.BindInt64(1, inputs.session_id)
+      .BindInt64(2, static_cast<int64_t>(inputs.seq))
+      .BindText(3, encoded)
+      .Run();
+}
+
+absl::StatusOr<std::vector<FusionInputsRecord>> SqliteDatabase::ListFusionInputs(
+    int64_t session_id) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  GEOLOC_ASSIGN_OR_RETURN(Statement select, Statement::Prepare(db_,
+      "SELECT seq, inputs FROM keyframe_fusion_inputs WHERE session_id = ?1 ORDER BY seq"));
+  select.BindInt64(1, session_id);
+  std::vector<FusionInputsRecord> out;
+  while (true) {
+    GEOLOC_ASSIGN_OR_RETURN(bool row, select.Step());
+    if (!row) break;
+    GEOLOC_ASSIGN_OR_RETURN(FusionInputsRecord f,
+                            internal::DecodeFusionInputs(
+                                select.ColumnText(1), session_id,
+                                static_cast<uint64_t>(select.ColumnInt64(0))));
+    out.push_back(std::move(f));
+  }
+  return out;
 }
 
 absl::StatusOr<std::vector<SessionSummary>> SqliteDatabase::ListSessions() {

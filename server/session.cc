@@ -88,6 +88,89 @@ PoseRecord ToRecord(int64_t session_id, const v1::KeyframePose& p) {
   return r;
 }
 
+FusionInputsRecord ToFusionInputsRecord(int64_t session_id, const KeyframeInput& input) {
+  FusionInputsRecord f;
+  f.session_id = session_id;
+  f.seq = input.seq;
+  if (input.gnss) {
+    f.has_gnss = true;
+    for (int i = 0; i < 3; ++i) f.gnss_position_enu[i] = input.gnss->position_in_enu[i];
+    f.gnss_horizontal_sigma_m = input.gnss->horizontal_sigma_m;
+    f.gnss_vertical_sigma_m = input.gnss->vertical_sigma_m;
+  }
+  if (input.attitude) {
+    f.has_attitude = true;
+    const Eigen::Quaterniond& q = input.attitude->enu_from_cam;
+    f.attitude_enu_from_cam_q[0] = q.w();
+    f.attitude_enu_from_cam_q[1] = q.x();
+    f.attitude_enu_from_cam_q[2] = q.y();
+    f.attitude_enu_from_cam_q[3] = q.z();
+    f.attitude_tilt_sigma_rad = input.attitude->tilt_sigma_rad;
+    f.attitude_yaw_sigma_rad = input.attitude->yaw_sigma_rad;
+  }
+  if (input.height) {
+    f.has_height = true;
+    f.height_up_m = input.height->up_m;
+    f.height_sigma_m = input.height->sigma_m;
+  }
+  return f;
+}
+
+// Restores the observations of `f` into `input` (whose VO pose and GNSS come from the keyframe
+// record: the stored ones replace them as fusion took them).
+void ApplyFusionInputs(const FusionInputsRecord& f, KeyframeInput* input) {
+  input->gnss.reset();
+  if (f.has_gnss) {
+    GnssObservation g;
+    g.position_in_enu = Eigen::Vector3d(f.gnss_position_enu[0], f.gnss_position_enu[1],
+                                        f.gnss_position_enu[2]);
+    g.horizontal_sigma_m = f.gnss_horizontal_sigma_m;
+    g.vertical_sigma_m = f.gnss_vertical_sigma_m;
+    input->gnss = g;
+  }
+  input->attitude.reset();
+  if (f.has_attitude) {
+    AttitudeObservation a;
+    a.enu_from_cam = Eigen::Quaterniond(f.attitude_enu_from_cam_q[0], f.attitude_enu_from_cam_q[1],
+                                        f.attitude_enu_from_cam_q[2], f.attitude_enu_from_cam_q[3]);
+    a.tilt_sigma_rad = f.attitude_tilt_sigma_rad;
+    a.yaw_sigma_rad = f.attitude_yaw_sigma_rad;
+    input->attitude = a;
+  }
+  input->height.reset();
+  if (f.has_height) input->height = HeightObservation{f.height_up_m, f.height_sigma_m};
+}
+
+FusionFixRecord ToFixRecord(const Fix& fix) {
+  FusionFixRecord r;
+  r.source = static_cast<int>(fix.source);
+  for (int i = 0; i < 3; ++i) r.position_enu[i] = fix.position_in_enu[i];
+  for (int i = 0; i < 9; ++i) r.covariance_enu[i] = fix.covariance(i / 3, i % 3);
+  if (fix.enu_from_cam) {
+    r.has_rotation = true;
+    r.enu_from_cam_q[0] = fix.enu_from_cam->w();
+    r.enu_from_cam_q[1] = fix.enu_from_cam->x();
+    r.enu_from_cam_q[2] = fix.enu_from_cam->y();
+    r.enu_from_cam_q[3] = fix.enu_from_cam->z();
+  }
+  r.rotation_sigma_rad = fix.rotation_sigma_rad;
+  return r;
+}
+
+Fix FromFixRecord(uint64_t seq, const FusionFixRecord& r) {
+  Fix fix;
+  fix.seq = seq;
+  fix.position_in_enu = Eigen::Vector3d(r.position_enu[0], r.position_enu[1], r.position_enu[2]);
+  for (int i = 0; i < 9; ++i) fix.covariance(i / 3, i % 3) = r.covariance_enu[i];
+  if (r.has_rotation) {
+    fix.enu_from_cam = Eigen::Quaterniond(r.enu_from_cam_q[0], r.enu_from_cam_q[1],
+                                          r.enu_from_cam_q[2], r.enu_from_cam_q[3]);
+  }
+  fix.rotation_sigma_rad = r.rotation_sigma_rad;
+  fix.source = static_cast<FixSource>(r.source);
+  return fix;
+}
+
 }  // namespace
 
 uint64_t MarkerTrackId(const std::string& dictionary, int marker_id) {
@@ -181,7 +264,11 @@ absl::StatusOr<v1::SessionAccepted> Session::Start(const v1::SessionStart& start
     }
     record_ = *found;
     accepted.set_resumed(true);
-    ReplayPersistedKeyframes(*keyframes);
+    // Read after the claim (and the keyframes' re-read): the previous writer logged the inputs
+    // of every keyframe it answered before it let go.
+    auto inputs = map_->db->ListFusionInputs(found->id);
+    if (!inputs.ok()) return inputs.status();  // the destructor releases the claims
+    ReplayPersistedKeyframes(*keyframes, *inputs);
   } else {
     SessionRecord fresh;
     fresh.public_id = RandomHexId();
@@ -276,9 +363,16 @@ std::vector<v1::FlightUpdate> Session::AnswerKeyframe(const v1::Keyframe& keyfra
     ++metrics->keyframes_processed;
     if (turn.degrade) ++metrics->keyframes_degraded;
   }
-  if (absl::Status s = map_->db->UpsertPose(ToRecord(record_.id, pose.pose())); !s.ok()) {
-    updates.push_back(ErrorUpdate(keyframe.seq(), absl::UnavailableError(absl::StrCat(
-                                                      "pose not logged: ", s.message()))));
+  // The pose and what fusion consumed for it (fixes, observations) in one transaction, before
+  // the answer is sent: a crash before that commit leaves the keyframe persisted without either
+  // (never answered), which a resume replays from the keyframe record alone.
+  if (absl::Status s = map_->db->UpsertFusionInputsAndPose(answer_inputs_,
+                                                           ToRecord(record_.id, pose.pose()));
+      !s.ok()) {
+    updates.push_back(ErrorUpdate(
+        keyframe.seq(), absl::UnavailableError(absl::StrCat(
+                            "pose and fusion inputs not logged (a resume would replay this "
+                            "keyframe without its fixes): ", s.message()))));
   }
   updates.push_back(pose);
   for (auto& object : object_updates_) updates.push_back(std::move(object));
@@ -292,6 +386,7 @@ v1::KeyframePose Session::EstimatePose(const v1::Keyframe& keyframe, const Keyfr
   KeyframeInput input =
       ToKeyframeInput(*map_, keyframe, options_.fusion.altitude, fusion_->LatestPose());
   if (attitude) input.attitude = ToAttitudeObservation(*attitude);
+  answer_inputs_ = ToFusionInputsRecord(record_.id, input);
   const auto fusion_begin = std::chrono::steady_clock::now();
   auto fused = fusion_->AddKeyframe(input);
   Record("fusion", fusion_begin);
@@ -325,6 +420,10 @@ v1::KeyframePose Session::EstimatePose(const v1::Keyframe& keyframe, const Keyfr
   if (pose.has_position()) {
     last_position_ = GeodeticPoint{pose.position().latitude_deg(), pose.position().longitude_deg(),
                                    pose.position().height_m()};
+    answer_inputs_.has_answer_position = true;
+    answer_inputs_.answer_latitude_deg = last_position_->latitude_deg;
+    answer_inputs_.answer_longitude_deg = last_position_->longitude_deg;
+    answer_inputs_.answer_height_m = last_position_->height_m;
   }
   if (!note.empty() && (pose.status() != v1::POSE_STATUS_LOCALIZED || turn.degrade)) {
     pose.set_reason(pose.reason().empty() ? note : absl::StrCat(pose.reason(), "; ", note));
@@ -354,6 +453,7 @@ FusedPose Session::AddEngineFixes(const v1::Keyframe& keyframe, const FusedPose&
   input.timestamp_s = keyframe.timestamp_s();
   input.camera = camera_model_;
   input.detections = ToDetectionBoxes(keyframe);
+  input.map_points = ToMapPointObservations(keyframe);
   SetKeyframePriors(*map_, keyframe, fused, attitude, &input);
   EnginesOutcome outcome = RunEngines(*map_, keyframe.jpeg(), &input);
   *markers = std::move(outcome.markers);
@@ -362,10 +462,12 @@ FusedPose Session::AddEngineFixes(const v1::Keyframe& keyframe, const FusedPose&
   const OrthoRegistration* ortho = nullptr;  // of the best accepted ortho fix
   double best_var = 0, ortho_var = 0;
   for (const EnginesOutcome::Found& found : outcome.fixes) {
-    if (absl::Status s = fusion_->AddFix(ToFix(keyframe.seq(), found.fix)); !s.ok()) {
+    const Fix fix = ToFix(keyframe.seq(), found.fix);
+    if (absl::Status s = fusion_->AddFix(fix); !s.ok()) {
       notes.push_back(absl::StrCat(found.engine->name(), " fix refused by fusion: ", s.message()));
       continue;
     }
+    answer_inputs_.fixes.push_back(ToFixRecord(fix));
     const double var = found.fix.covariance(0, 0) + found.fix.covariance(1, 1);
     if (best == nullptr || var < best_var) {
       best = &found;
@@ -529,7 +631,13 @@ void Session::GeolocateMarkers(const v1::Keyframe& keyframe,
   }
 }
 
-void Session::ReplayPersistedKeyframes(const std::vector<KeyframeRecord>& keyframes) {
+void Session::ReplayPersistedKeyframes(const std::vector<KeyframeRecord>& keyframes,
+                                       const std::vector<FusionInputsRecord>& inputs) {
+  std::map<uint64_t, const FusionInputsRecord*> inputs_of;
+  for (const FusionInputsRecord& f : inputs) inputs_of[f.seq] = &f;
+  size_t with_inputs = 0, fixes = 0, fixes_refused = 0;
+  std::map<uint64_t, FusedPose> corrections;
+  const auto begin = std::chrono::steady_clock::now();
   for (const KeyframeRecord& r : keyframes) {
     v1::Keyframe k;
     k.set_seq(r.seq);
@@ -551,16 +659,78 @@ void Session::ReplayPersistedKeyframes(const std::vector<KeyframeRecord>& keyfra
       k.mutable_gnss()->set_horizontal_sigma_m(r.gnss_horizontal_sigma_m);
       k.mutable_gnss()->set_vertical_sigma_m(r.gnss_vertical_sigma_m);
     }
-    fusion_->AddKeyframe(ToKeyframeInput(*map_, k)).IgnoreError();
+    KeyframeInput input = ToKeyframeInput(*map_, k);
+    const auto found = inputs_of.find(r.seq);
+    if (found == inputs_of.end()) {
+      fusion_->AddKeyframe(input).IgnoreError();
+      continue;
+    }
+    // The same calls, in the same order, as EstimatePose / AddEngineFixes made for it.
+    const FusionInputsRecord& f = *found->second;
+    ++with_inputs;
+    ApplyFusionInputs(f, &input);
+    fusion_->AddKeyframe(input).IgnoreError();  // refused again if it was refused then
+    bool any_fix = false;
+    for (const FusionFixRecord& fix : f.fixes) {
+      if (fusion_->AddFix(FromFixRecord(r.seq, fix)).ok()) {
+        any_fix = true;
+        ++fixes;
+      } else {
+        ++fixes_refused;
+      }
+    }
+    if (any_fix) fusion_->RefreshPose(r.seq).IgnoreError();
+    // The full optimizations the Fly reactor ran after the answer (it runs one whenever fusion
+    // has one due), so the smoothed state and what fusion counts as reported are the ones the
+    // session had; their corrected poses are kept and resent once, with the first Optimize()
+    // after the resume (the previous server may have died before sending the last ones).
+    if (fusion_->NeedsOptimize()) {
+      for (FusedPose& pose : fusion_->Optimize()) {
+        const uint64_t seq = pose.seq;
+        corrections[seq] = std::move(pose);
+      }
+    }
+    if (f.has_answer_position) {
+      last_position_ =
+          GeodeticPoint{f.answer_latitude_deg, f.answer_longitude_deg, f.answer_height_m};
+    }
   }
+  LOG(INFO) << absl::StrFormat(
+      "session %s: replayed %d persisted keyframes, %d with their fusion inputs (%d fixes%s), "
+      "%d from the keyframe record alone (no inputs logged: never answered); %d corrected "
+      "poses to resend; %.1f ms",
+      record_.public_id, keyframes.size(), with_inputs, fixes,
+      fixes_refused == 0 ? "" : absl::StrFormat(", %d refused", fixes_refused),
+      keyframes.size() - with_inputs, corrections.size(), MillisecondsSince(begin));
+  std::lock_guard<std::mutex> lock(replayed_mu_);
+  replayed_corrections_ = std::move(corrections);
 }
 
-bool Session::NeedsOptimize() const { return fusion_->NeedsOptimize(); }
+bool Session::NeedsOptimize() const {
+  {
+    std::lock_guard<std::mutex> lock(replayed_mu_);
+    if (!replayed_corrections_.empty()) return true;
+  }
+  return fusion_->NeedsOptimize();
+}
 
 std::vector<v1::FlightUpdate> Session::Optimize() {
   std::vector<v1::FlightUpdate> out;
   const auto start = std::chrono::steady_clock::now();
-  const std::vector<FusedPose> changed = fusion_->Optimize();
+  std::vector<FusedPose> changed = fusion_->Optimize();
+  std::map<uint64_t, FusedPose> resend;
+  {
+    std::lock_guard<std::mutex> lock(replayed_mu_);
+    resend.swap(replayed_corrections_);
+  }
+  if (!resend.empty()) {
+    for (FusedPose& pose : changed) {
+      const uint64_t seq = pose.seq;
+      resend[seq] = std::move(pose);  // this solve's estimate is newer
+    }
+    changed.clear();
+    for (auto& [seq, pose] : resend) changed.push_back(std::move(pose));
+  }
   LOG(INFO) << absl::StrFormat(
       "session %s: full optimization in %.1f ms, %d poses corrected", record_.public_id,
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count(),

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <functional>
 #include <map>
+#include <mutex>
 #include <utility>
 #include <string>
 #include <vector>
@@ -92,7 +93,8 @@ class Session {
   // Marks the session ended in the store.
   absl::Status End();
 
-  // True when fixes arrived since the last full optimization.
+  // True when fixes arrived since the last full optimization, or when a resumed session has the
+  // corrections of its replay to resend.
   bool NeedsOptimize() const;
   // Full re-optimization (may run on another thread than ProcessKeyframe: SessionFusion is
   // thread-safe). Logs the corrected poses and returns one TrajectoryUpdate, or nothing when
@@ -125,8 +127,13 @@ class Session {
   // twice the keyframes of the one last answered.
   void GeolocateMarkers(const v1::Keyframe& keyframe,
                         const std::vector<engine::MarkerSighting>& sightings, const FusedPose& pose);
-  // Feeds the keyframes already persisted for a resumed session back into fusion.
-  void ReplayPersistedKeyframes(const std::vector<KeyframeRecord>& keyframes);
+  // Feeds the keyframes already persisted for a resumed session back into fusion, in seq order,
+  // each with what fusion consumed for it (`inputs`: observations as fusion took them, the
+  // engines' fixes, then the window re-solve that followed them), so the resumed fusion state is
+  // the one the session had; a keyframe without inputs (persisted but never answered, e.g. the
+  // server died between its ack and its answer) is replayed from its record alone (VO + GNSS).
+  void ReplayPersistedKeyframes(const std::vector<KeyframeRecord>& keyframes,
+                                const std::vector<FusionInputsRecord>& inputs);
 
   const MapContext* map_;
   SessionOptions options_;
@@ -138,6 +145,13 @@ class Session {
   std::optional<GeodeticPoint> last_position_;       // of the latest placed answer
   bool store_images_ = false;
   std::unique_ptr<SessionFusion> fusion_;
+  // What fusion consumed for the keyframe being answered (stage 2 only), logged with its pose.
+  FusionInputsRecord answer_inputs_;
+  // The corrections the replay's full optimizations produced (newest per seq): the client had
+  // them from the previous server unless that died before sending the last ones, so the first
+  // Optimize() after a resume sends (and logs) them again with its own.
+  mutable std::mutex replayed_mu_;
+  std::map<uint64_t, FusedPose> replayed_corrections_;
   ObjectGeolocator objects_;                   // per-track ground points through ortho fixes
   std::vector<v1::FlightUpdate> object_updates_;  // produced while answering a keyframe
   // Unknown markers, per dictionary (the sightings of a resumed session's earlier keyframes

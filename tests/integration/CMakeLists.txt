@@ -63,3 +63,12 @@ geoloc_add_test(NAME integration/altitude_fusion SRCS altitude_fusion_test.cc
 if(TARGET test_integration_altitude_fusion)  # absent with GEOLOC_BUILD_TESTS=OFF
   add_dependencies(test_integration_altitude_fusion geoloc-server geoloc-map)
 endif()
+# Issue 10 item 4: a server killed mid-flight, restarted, the session resumed through the C++
+# client library: its answers against an uninterrupted run (fusion inputs replayed).
+geoloc_add_test(NAME integration/resume_fusion SRCS resume_fusion_test.cc
+  LINK_LIBS geoloc::integration_testing geoloc::client geoloc::marker_scene geoloc::geo
+    SQLite::SQLite3 opencv_imgcodecs
+  LABELS integration process)
+if(TARGET test_integration_resume_fusion)  # absent with GEOLOC_BUILD_TESTS=OFF
+  add_dependencies(test_integration_resume_fusion geoloc-server geoloc-map)
+endif()
