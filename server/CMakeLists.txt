@@ -13,6 +13,8 @@ geoloc_add_test(NAME server/session SRCS session_test.cc
 geoloc_add_test(NAME server/session_cluster SRCS session_cluster_test.cc
   LINK_LIBS geoloc::server geoloc::postgres_test_util opencv_core opencv_imgcodecs LABELS integration)
 geoloc_add_test(NAME server/engine_adapter SRCS engine_adapter_test.cc LINK_LIBS geoloc::server)
+geoloc_add_test(NAME server/engine_adapter_map_points SRCS engine_adapter_map_points_test.cc
+  LINK_LIBS geoloc::server)
 geoloc_add_test(NAME server/pose_convert SRCS pose_convert_test.cc LINK_LIBS geoloc::server)
 geoloc_add_test(NAME server/session_attitude SRCS session_attitude_test.cc
   LINK_LIBS geoloc::server geoloc::testing opencv_core opencv_imgcodecs LABELS slow)

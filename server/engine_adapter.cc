@@ -53,6 +53,17 @@ std::vector<DetectionBox> ToDetectionBoxes(const v1::Keyframe& k) {
   return boxes;
 }
 
+std::vector<engine::MapPointObservation> ToMapPointObservations(const v1::Keyframe& k) {
+  std::vector<engine::MapPointObservation> points;
+  points.reserve(k.map_points_size());
+  for (const auto& m : k.map_points()) {
+    points.push_back({m.point_id(),
+                      Eigen::Vector3d(m.point_in_vo().x(), m.point_in_vo().y(), m.point_in_vo().z()),
+                      Eigen::Vector2d(m.u_px(), m.v_px())});
+  }
+  return points;
+}
+
 std::optional<Eigen::Quaterniond> BodyFromCam(const v1::SessionStart& start) {
   if (!start.has_body_from_cam()) return std::nullopt;
   const v1::Quaternion& q = start.body_from_cam();
@@ -123,6 +134,11 @@ void SetKeyframePriors(const MapContext& map, const v1::Keyframe& k, const Fused
   }
   // The sensors measure this keyframe's attitude; the fused rotation is a prediction.
   if (sensor) input->attitude = sensor;
+  input->vo_metres_per_unit.reset();
+  if (fused.state != PoseState::kNotInitialized && fused.metric_scale > 0 &&
+      std::isfinite(fused.metric_scale)) {
+    input->vo_metres_per_unit = fused.metric_scale;
+  }
   input->agl_m = input->position ? AglOf(k.altitude(), k.has_altitude()) : std::nullopt;
 }
 

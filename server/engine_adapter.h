@@ -20,6 +20,8 @@ namespace geoloc {
 
 CameraModel ToCameraModel(const v1::CameraIntrinsics& camera);
 std::vector<DetectionBox> ToDetectionBoxes(const v1::Keyframe& keyframe);
+// The keyframe's VO map-point observations (validated: finite) for the engines.
+std::vector<engine::MapPointObservation> ToMapPointObservations(const v1::Keyframe& keyframe);
 
 // The camera mount of a (validated) SessionStart; nullopt when unset.
 std::optional<Eigen::Quaterniond> BodyFromCam(const v1::SessionStart& start);
@@ -40,6 +42,7 @@ AttitudeObservation ToAttitudeObservation(const engine::CameraAttitudePrior& att
 // prior, else the GNSS prior, else none (no global search in this build). Attitude = the
 // sensors' (`sensor`) when given, else the fused rotation when the fused pose is the position
 // prior (tilt and heading sigma = max(1 deg, fused heading sigma)). AGL from the rangefinder.
+// The fused metric scale (metres per VO unit) when the fused pose has one.
 void SetKeyframePriors(const MapContext& map, const v1::Keyframe& keyframe, const FusedPose& fused,
                        const std::optional<engine::CameraAttitudePrior>& sensor,
                        engine::KeyframeInput* input);

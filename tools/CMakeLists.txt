@@ -13,6 +13,7 @@ geoloc_add_library(NAME tools
     sift_baseline.cc
     batch_localize.cc
     photo_import.cc
+    streetview_photos.cc
   PUBLIC_LINK_LIBS geoloc::localization geoloc::db geoloc::importers geoloc::geo
     geoloc::geometry opencv_core absl::status absl::statusor
   PRIVATE_LINK_LIBS GDAL::GDAL opencv_imgproc opencv_imgcodecs opencv_calib3d opencv_features2d
@@ -32,3 +33,6 @@ geoloc_add_test(NAME tools/photo_import SRCS photo_import_test.cc
   LINK_LIBS geoloc::tools geoloc::testing exiv2lib opencv_imgcodecs)
 add_subdirectory(load)
 add_subdirectory(convert)
+# Geotagged street photos -> the street-view CSV of geoloc-map import-streetview (issue 11).
+geoloc_add_test(NAME tools/streetview_photos SRCS streetview_photos_test.cc
+  LINK_LIBS geoloc::tools geoloc::importers exiv2lib opencv_imgcodecs)

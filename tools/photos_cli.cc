@@ -25,6 +25,7 @@
 #include "tools/geoid.h"
 #include "tools/orthorectify.h"
 #include "tools/photo_import.h"
+#include "tools/streetview_photos.h"
 #include "tools/posed_frame.h"
 
 namespace geoloc {
@@ -349,6 +350,19 @@ int PhotosMain(int argc, char** argv) {
   im->add_option("--tilt-sigma-deg", import_options.tilt_sigma_deg, "gimbal pitch/roll (2)");
   im->add_option("--yaw-sigma-deg", import_options.yaw_sigma_deg, "gimbal yaw (30)");
 
+  std::string sv_dir, sv_csv;
+  StreetViewPhotoOptions sv_options;
+  CLI::App* sv = app.add_subcommand(
+      "streetview", "a folder of geotagged street photos -> a CSV for geoloc-map import-streetview");
+  sv->add_option("photos", sv_dir, "folder of .jpg photos (EXIF GPS + GPSImgDirection, DJI XMP)")
+      ->required();
+  sv->add_option("--out", sv_csv, "street-view CSV to write (image paths relative to it)")
+      ->required();
+  sv->add_flag("--accept-magnetic-heading", sv_options.accept_magnetic_heading,
+               "use a magnetic GPSImgDirection (ref M) as the heading");
+  sv->add_option("--default-height-m", sv_options.default_height_m,
+                 "ellipsoidal height for photos without a GPS altitude (default: leave them out)");
+
   app.name("geoloc-photos");
   cli::AddVersionFlags(app);
   std::vector<std::string> args(argv + 1, argv + argc);
@@ -364,6 +378,15 @@ int PhotosMain(int argc, char** argv) {
                    "%d with gimbal attitude; camera from %s\n",
                    import_out.c_str(), report->photos, report->with_gps, report->with_gimbal,
                    report->camera_source.c_str());
+    }
+    status = report.status();
+  }
+  if (sv->parsed()) {
+    auto report = WriteStreetViewCsvFromPhotos(sv_dir, sv_csv, sv_options);
+    if (report.ok()) {
+      std::fprintf(stdout, "%s: %d of %d photos\n", sv_csv.c_str(), report->written,
+                   report->photos);
+      for (const std::string& s : report->skipped) std::fprintf(stdout, "  left out: %s\n", s.c_str());
     }
     status = report.status();
   }

@@ -64,6 +64,15 @@ struct CameraAttitudePrior {
   double yaw_sigma_deg = 5;   // 1-sigma of the heading, > 0; >= 180 = heading unknown
 };
 
+// A VO map point the keyframe observes (the client's VO, e.g. ORB-SLAM map points): its
+// position in the VO frame of the keyframe's segment (VO units, arbitrary scale) and its raw
+// pixel in this keyframe. The same point_id in several keyframes is the same point.
+struct MapPointObservation {
+  uint64_t point_id = 0;
+  Eigen::Vector3d point_in_vo = Eigen::Vector3d::Zero();
+  Eigen::Vector2d pixel = Eigen::Vector2d::Zero();
+};
+
 struct KeyframeInput {
   uint64_t seq = 0;        // keyframe seq; 0 for a single photo
   double timestamp_s = 0;  // capture time (0 if unknown)
@@ -73,6 +82,10 @@ struct KeyframeInput {
   std::optional<CameraAttitudePrior> attitude;
   std::optional<double> agl_m;                 // camera height above ground (rangefinder), > 0
   std::vector<DetectionBox> detections;        // raw image pixels
+  std::vector<MapPointObservation> map_points; // empty when the client sends none
+  // Metres per VO unit at this keyframe (the session's fused scale), when known: lets an
+  // engine that works in the VO frame (street view PnP) turn VO distances into metres.
+  std::optional<double> vo_metres_per_unit;
 };
 
 }  // namespace geoloc::engine

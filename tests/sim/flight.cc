@@ -10,6 +10,7 @@
 #include "common/util/csv.h"
 #include "common/util/status_macros.h"
 #include "tests/sim/json_writer.h"
+#include "tests/sim/map_point_sim.h"
 #include "tests/sim/pose_util.h"
 #include "tests/sim/renderer.h"
 #include "tests/sim/trajectory.h"
@@ -144,7 +145,11 @@ absl::Status RunFlight(const World& w, const FlightOptions& o) {
   std::string det_csv = "t,track_id,class_name,x_min,y_min,x_max,y_max,score\n";
   std::string mp_csv = "t,point_id,x,y,z,u,v\n";
   std::map<int, std::vector<int>> seen_frames;  // vehicle index -> frames visible
-  int next_false_id = 100000, next_point_id = 1;
+  int next_false_id = 100000;
+  MapPointOptions mp_options;
+  mp_options.per_frame = o.map_points_per_frame;
+  mp_options.sigma_px = o.map_point_sigma_px;
+  MapPointSimulator map_points(cam, mp_options, mp_rng);
   for (size_t i = 0; i < poses.size(); ++i) {
     const FlightPose& p = poses[i];
     const Rigid3d& pose = p.enu_from_cam;
@@ -179,22 +184,14 @@ absl::Status RunFlight(const World& w, const FlightOptions& o) {
                             d.box.y + d.box.height, d.score);
     }
     for (int vi : visible) seen_frames[vi].push_back(static_cast<int>(i));
-    // Map points: scene points on a jittered grid, in the frame's VO frame.
-    const int gx = std::max(1, static_cast<int>(std::round(std::sqrt(o.map_points_per_frame * 4.0 / 3.0))));
-    const int gy = std::max(1, o.map_points_per_frame / gx);
-    for (int a = 0; a < gy; ++a) {
-      for (int b = 0; b < gx; ++b) {
-        const double u = (b + mp_rng.Uniform(0.1, 0.9)) * cam.width / gx - 0.5;
-        const double vv = (a + mp_rng.Uniform(0.1, 0.9)) * cam.height / gy - 0.5;
-        const Eigen::Vector3d d = (pose.rotation * cam.PixelRay(u, vv)).normalized();
-        const RayHit hit = scene.CastRay(pose.translation, d, 300);
-        if (hit.kind == HitKind::kSky) continue;
-        const Eigen::Vector3d x = vo.ToVo(static_cast<int>(i), pose, hit.point);
-        absl::StrAppendFormat(&mp_csv, "%.3f,%d,%.6f,%.6f,%.6f,%.3f,%.3f\n", p.t_s, next_point_id++, x.x(), x.y(),
-                              x.z(), u + mp_rng.Normal(0, o.map_point_sigma_px),
-                              vv + mp_rng.Normal(0, o.map_point_sigma_px));
-      }
-    }
+    // Map points: tracked across keyframes (tests/sim/map_point_sim.h).
+    map_points.AddFrame(static_cast<int>(i), pose, vo.segment[i], scene);
+  }
+  map_points.Finish(vo, truth);
+  for (const MapPointObservationSim& ob : map_points.observations()) {
+    const SimMapPoint& mp = map_points.points()[ob.point];
+    absl::StrAppendFormat(&mp_csv, "%.3f,%d,%.6f,%.6f,%.6f,%.3f,%.3f\n", poses[ob.frame].t_s, mp.id,
+                          mp.in_vo.x(), mp.in_vo.y(), mp.in_vo.z(), ob.pixel.x(), ob.pixel.y());
   }
   // GNSS.
   std::vector<Eigen::Vector3d> truth_xyz;

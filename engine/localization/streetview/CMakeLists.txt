@@ -29,7 +29,7 @@ geoloc_add_test(NAME streetview/streetview_realdata SRCS streetview_realdata_tes
 geoloc_add_library(NAME streetview_engine
   SRCS streetview_engine.cc
   PUBLIC_LINK_LIBS geoloc::engine_core geoloc::streetview geoloc::geo
-  PRIVATE_LINK_LIBS opencv_calib3d absl::str_format)
+  PRIVATE_LINK_LIBS opencv_calib3d absl::strings absl::str_format)
 geoloc_add_test(NAME streetview/streetview_engine SRCS streetview_engine_test.cc
   LINK_LIBS geoloc::streetview_engine geoloc::importers geoloc::db opencv_imgcodecs
     opencv_imgproc LABELS slow)

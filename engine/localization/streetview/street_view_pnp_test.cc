@@ -74,6 +74,71 @@ TEST(StreetViewPnp, RecoversTheStreetViewPoseInTheVoFrame) {
   EXPECT_LT(angle * 180 / M_PI, 0.5);
 }
 
+// Sparse map points (a VO's 80 corners per keyframe, none at the recognizer's keypoints): the
+// keyframe's pose from its map points, each correspondence's depth from the map points around
+// it (two facades at 25 and 32 m: the pixels near the edge between them are refused), then the
+// street view's pose, compared with the truth mapped into VO.
+TEST(StreetViewPnp, InterpolatedDepthsFromSparseMapPoints) {
+  std::mt19937 rng(8);
+  std::normal_distribution<double> noise(0, 0.3);
+  std::uniform_real_distribution<double> u(0, 1);
+  const Eigen::Matrix3d look_north = (Eigen::Matrix3d() << 1, 0, 0, 0, 0, 1, 0, -1, 0).finished();
+  const Rigid3d enu_from_kf(
+      Eigen::Quaterniond(look_north * Eigen::AngleAxisd(-0.35, Eigen::Vector3d::UnitX())),
+      Eigen::Vector3d(2, 0, 12));
+  const Rigid3d enu_from_sv(Eigen::Quaterniond(look_north), Eigen::Vector3d(-6, 3, 2));
+  const double s = 2.6;
+  const Eigen::Matrix3d R_vo = Eigen::AngleAxisd(-1.1, Eigen::Vector3d(0.7, 0.1, 0.3).normalized())
+                                   .toRotationMatrix();
+  const Eigen::Vector3d t_vo(-3, 8, 1);
+  auto to_vo = [&](const Eigen::Vector3d& x) -> Eigen::Vector3d { return s * (R_vo * x) + t_vo; };
+  // The scene: facade x in [-20, 0] at north 25 m, x in [0, 20] at north 32 m (a depth edge).
+  auto scene_point = [&](double x, double z) {
+    return Eigen::Vector3d(x, x < 0 ? 25.0 : 32.0, z);
+  };
+  std::vector<MapPointObservation> map_points;
+  for (int i = 0; map_points.size() < 80 && i < 2000; ++i) {
+    const Eigen::Vector3d x = scene_point(-20 + 40 * u(rng), 0.5 + 18 * u(rng));
+    cv::Point2f a;
+    if (!Project(enu_from_kf, x, &a)) continue;
+    map_points.push_back({static_cast<uint64_t>(i + 1), to_vo(x),
+                          cv::Point2f(a.x + noise(rng), a.y + noise(rng))});
+  }
+  std::vector<cv::Point2f> kf_px, sv_px;
+  for (int i = 0; kf_px.size() < 300 && i < 5000; ++i) {
+    const Eigen::Vector3d x = scene_point(-20 + 40 * u(rng), 0.5 + 18 * u(rng));
+    cv::Point2f a, b;
+    if (!Project(enu_from_kf, x, &a) || !Project(enu_from_sv, x, &b)) continue;
+    kf_px.emplace_back(a.x + noise(rng), a.y + noise(rng));
+    sv_px.emplace_back(b.x + noise(rng), b.y + noise(rng));
+    if (u(rng) < 0.2) sv_px.back() = cv::Point2f(640 * u(rng), 480 * u(rng));  // wrong match
+  }
+  auto kf = LocateKeyframeInVo(map_points, kK, StreetViewPnpOptions());
+  ASSERT_TRUE(kf.ok()) << kf.status();
+  EXPECT_LT((kf->vo_from_sv.translation - to_vo(enu_from_kf.translation)).norm(), 0.05 * s);
+  // Exact association finds (almost) nothing; interpolation finds most.
+  EXPECT_FALSE(LocateStreetViewInVo(kf_px, sv_px, map_points, kK, StreetViewPnpOptions()).ok());
+  auto r = LocateStreetViewInVoInterpolated(kf_px, sv_px, map_points, kK, kf->vo_from_sv, kK,
+                                            StreetViewPnpOptions());
+  ASSERT_TRUE(r.ok()) << r.status();
+  std::printf("associated %d of %zu, inliers %d, rms %.2f px, position error %.3f m\n",
+              r->associated, kf_px.size(), r->inliers, r->rms_px,
+              (r->vo_from_sv.translation - to_vo(enu_from_sv.translation)).norm() / s);
+  EXPECT_GT(r->associated, 150);
+  EXPECT_LT(r->associated, static_cast<int>(kf_px.size()));  // the edge's pixels refused
+  EXPECT_LT((r->vo_from_sv.translation - to_vo(enu_from_sv.translation)).norm() / s, 0.15);
+  const Eigen::Matrix3d expected_rotation = R_vo * enu_from_sv.rotation.toRotationMatrix();
+  EXPECT_LT(Eigen::AngleAxisd(r->vo_from_sv.rotation.toRotationMatrix() *
+                              expected_rotation.transpose())
+                    .angle() * 180 / M_PI,
+            0.5);
+  // Same input, same output (seeded USAC).
+  auto again = LocateStreetViewInVoInterpolated(kf_px, sv_px, map_points, kK, kf->vo_from_sv, kK,
+                                                StreetViewPnpOptions());
+  ASSERT_TRUE(again.ok());
+  EXPECT_EQ(again->vo_from_sv.translation, r->vo_from_sv.translation);
+}
+
 TEST(StreetViewPnp, RefusesTooFewAssociationsAndBadInput) {
   std::vector<MapPointObservation> map_points = {{1, {0, 0, 5}, {100, 100}}};
   std::vector<cv::Point2f> a = {{100, 100}}, b = {{50, 50}};

@@ -7,6 +7,7 @@
 
 #include <opencv2/calib3d.hpp>
 
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "engine/core/search_region.h"
 
@@ -19,10 +20,12 @@ constexpr double kDegToRad = M_PI / 180.0;
 
 absl::Status StreetViewEngineOptions::Validate() const {
   if (absl::Status s = recognizer.Validate(); !s.ok()) return s;
+  if (absl::Status s = pnp.Validate(); !s.ok()) return s;
   if (!(search_sigma_factor > 0) || !(reach_m >= 0) || max_street_views < 1 ||
       min_pose_inliers < 5 || !(pose_threshold_px > 0) || !(rotation_sigma_deg > 0) ||
       !(angle_sigma_deg > 0) || !(street_view_sigma_m >= 0) || !(along_ray_sigma_m > 0) ||
-      !(nominal_distance_m > 0)) {
+      !(nominal_distance_m > 0) || min_map_points < 4 || !(pnp_angle_sigma_deg > 0) ||
+      !(pnp_rotation_sigma_deg > 0) || !(scale_sigma_fraction > 0)) {
     return absl::InvalidArgumentError(
         "street-view engine options: sigma factor, thresholds and sigmas must be positive, "
         "min_pose_inliers >= 5");
@@ -170,6 +173,103 @@ absl::StatusOr<engine::EngineResult> StreetViewEngine::Localize(
                            .normalized()
                            .toRotationMatrix());
   view.K = cv::Matx33d(sv->fx_px, 0, sv->cx_px, 0, sv->fy_px, sv->cy_px, 0, 0, 1);
+  std::string pnp_note;
+  if (options_.use_map_points && !input.map_points.empty()) {
+    if (static_cast<int>(input.map_points.size()) < options_.min_map_points) {
+      pnp_note = absl::StrFormat("%d map points < %d", static_cast<int>(input.map_points.size()),
+                                 options_.min_map_points);
+    } else {
+      // Seed 000 section 4.1: the street view and the keyframe in the VO frame by PnP.
+      std::vector<streetview::MapPointObservation> raw, undistorted;
+      for (const engine::MapPointObservation& m : input.map_points) {
+        const cv::Point2f px(static_cast<float>(m.pixel.x()), static_cast<float>(m.pixel.y()));
+        raw.push_back({m.point_id, m.point_in_vo, px});
+        const cv::Point2d u = input.camera.Undistort(cv::Point2d(px.x, px.y));
+        undistorted.push_back(
+            {m.point_id, m.point_in_vo, cv::Point2f(static_cast<float>(u.x), static_cast<float>(u.y))});
+      }
+      // The keyframe in VO from its own map points; the street view from the verified
+      // correspondences that fall on a map point, else (sparse map points) from those with
+      // map points around them (their depth interpolated).
+      absl::StatusOr<streetview::StreetViewPnp> kf_in_vo =
+          streetview::LocateKeyframeInVo(undistorted, input.camera.K, options_.pnp);
+      if (!kf_in_vo.ok() && !absl::IsNotFound(kf_in_vo.status())) return kf_in_vo.status();
+      absl::StatusOr<streetview::StreetViewPnp> sv_in_vo = kf_in_vo;
+      if (kf_in_vo.ok()) {
+        sv_in_vo = streetview::LocateStreetViewInVo(best.query_px, best.reference_px, raw, view.K,
+                                                    options_.pnp);
+        if (absl::IsNotFound(sv_in_vo.status())) {
+          std::vector<cv::Point2f> query_undistorted;
+          for (const cv::Point2f& q : best.query_px) {
+            const cv::Point2d u = input.camera.Undistort(cv::Point2d(q.x, q.y));
+            query_undistorted.emplace_back(static_cast<float>(u.x), static_cast<float>(u.y));
+          }
+          sv_in_vo = streetview::LocateStreetViewInVoInterpolated(
+              query_undistorted, best.reference_px, undistorted, input.camera.K,
+              kf_in_vo->vo_from_sv, view.K, options_.pnp);
+        }
+      }
+      if (!sv_in_vo.ok() && !absl::IsNotFound(sv_in_vo.status())) return sv_in_vo.status();
+      if (!sv_in_vo.ok() || !kf_in_vo.ok()) {
+        pnp_note = std::string(kf_in_vo.ok() ? sv_in_vo.status().message()
+                                             : kf_in_vo.status().message());
+      } else {
+        const Eigen::Matrix3d vo_from_sv = sv_in_vo->vo_from_sv.rotation.toRotationMatrix();
+        const Eigen::Matrix3d vo_from_kf = kf_in_vo->vo_from_sv.rotation.toRotationMatrix();
+        const Eigen::Vector3d offset_in_sv =  // keyframe centre in the street view (VO units)
+            vo_from_sv.transpose() *
+            (kf_in_vo->vo_from_sv.translation - sv_in_vo->vo_from_sv.translation);
+        const Eigen::Matrix3d enu_from_sv = view.enu_from_cam.toRotationMatrix();
+        const double vo_distance = offset_in_sv.norm();
+        if (vo_distance > 0 && std::isfinite(vo_distance)) {
+          const Eigen::Vector3d d = enu_from_sv * (offset_in_sv / vo_distance);
+          double distance = options_.nominal_distance_m;
+          double along_sigma = options_.along_ray_sigma_m;
+          std::string how = "nominal";
+          if (input.vo_metres_per_unit && *input.vo_metres_per_unit > 0) {
+            distance = *input.vo_metres_per_unit * vo_distance;
+            along_sigma = std::hypot(options_.street_view_sigma_m,
+                                     distance * options_.scale_sigma_fraction);
+            how = "the session's scale";
+          } else if (input.position) {
+            distance = std::max(1.0, d.dot(input.position->position_in_enu - view.position_in_enu));
+            along_sigma = std::max(along_sigma, 3 * input.position->horizontal_sigma_m);
+            how = "the prior";
+          }
+          const double across_sigma = std::hypot(
+              options_.street_view_sigma_m, distance * options_.pnp_angle_sigma_deg * kDegToRad);
+          engine::FixCandidate fix;
+          fix.source = ReferenceKind::kStreetView;
+          fix.reference_id = view.id;
+          fix.enu_from_cam.rotation =
+              Eigen::Quaterniond(enu_from_sv * vo_from_sv.transpose() * vo_from_kf).normalized();
+          fix.enu_from_cam.translation = view.position_in_enu + distance * d;
+          const Eigen::Matrix3d ddt = d * d.transpose();
+          fix.covariance.setZero();
+          fix.covariance.topLeftCorner<3, 3>() =
+              along_sigma * along_sigma * ddt +
+              across_sigma * across_sigma * (Eigen::Matrix3d::Identity() - ddt);
+          const double rs = options_.pnp_rotation_sigma_deg * kDegToRad;
+          fix.covariance.bottomRightCorner<3, 3>() = Eigen::Matrix3d::Identity() * rs * rs;
+          fix.inliers = sv_in_vo->inliers;
+          fix.score = std::min(1.0, sv_in_vo->inliers / 50.0);
+          fix.summary = absl::StrFormat(
+              "street view %d: %d verified (%s), PnP against %d map points: %d associated, %d "
+              "inliers (%.2f px), keyframe %d/%d inliers (%.2f px); %.1f m along the direction "
+              "(%.3f VO units, by %s); %d searched, %d views; %.0f extract + %.0f index%s + %.0f "
+              "search + %.0f verify ms",
+              view.id, best.inliers, best.model, static_cast<int>(raw.size()),
+              sv_in_vo->associated, sv_in_vo->inliers, sv_in_vo->rms_px, kf_in_vo->inliers,
+              kf_in_vo->associated, kf_in_vo->rms_px, distance, vo_distance, how,
+              rec->searched_images, rec->query_views, rec->extract_ms, rec->index_ms,
+              rec->index_built ? " (built)" : "", rec->search_ms, rec->match_ms + rec->verify_ms);
+          result.fixes.push_back(std::move(fix));
+          return done("");
+        }
+        pnp_note = "street view and keyframe at the same VO position";
+      }
+    }
+  }
   // Relative pose from the essential matrix, in normalised coordinates of both cameras.
   std::vector<cv::Point2d> ref_n, query_n;
   const cv::Matx33d Kq = input.camera.K;
@@ -229,10 +329,11 @@ absl::StatusOr<engine::EngineResult> StreetViewEngine::Localize(
   fix.score = std::min(1.0, pose_inliers / 100.0);
   fix.summary = absl::StrFormat(
       "street view %d: %d verified (%s), %d pose inliers, %.1f m along the ray; %d searched, "
-      "%d views; %.0f extract + %.0f index%s + %.0f search + %.0f verify ms",
+      "%d views; %.0f extract + %.0f index%s + %.0f search + %.0f verify ms%s",
       view.id, best.inliers, best.model, pose_inliers, distance, rec->searched_images,
       rec->query_views, rec->extract_ms, rec->index_ms, rec->index_built ? " (built)" : "",
-      rec->search_ms, rec->match_ms + rec->verify_ms);
+      rec->search_ms, rec->match_ms + rec->verify_ms,
+      pnp_note.empty() ? "" : absl::StrCat("; no PnP: ", pnp_note).c_str());
   result.fixes.push_back(std::move(fix));
   return done("");
 }

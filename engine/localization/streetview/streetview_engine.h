@@ -13,8 +13,14 @@
 // view (its distance along the ray is unobservable from two views, so it is placed where the
 // prior is nearest to the ray with an uninformative sigma along it; across the ray the sigma
 // grows with the distance and the angular error).
-// Not yet: seed 000 section 4.1's PnP of the street view against the keyframe's VO map points
-// (the keyframe's map points do not reach engine::KeyframeInput yet).
+// With the keyframe's VO map points (seed 000 section 4.1): the verified correspondences are
+// associated with the observed map points and PnP-RANSAC gives the street view's camera in the
+// VO frame; PnP of the map points against their own pixels gives the keyframe's. Their relative
+// pose (rotation, and the direction from the street view to the keyframe, better than the
+// essential matrix's) is anchored at the street view's known geodetic pose; the distance along
+// that direction is the VO distance times the session's metric scale when the input has one
+// (sigma: scale_sigma_fraction of it), else it is placed by the prior as above. Without map
+// points, or when the PnP fails, the essential-matrix fix (the reason is in the summary).
 #pragma once
 
 #include <cstdint>
@@ -27,6 +33,7 @@
 #include "common/geo/geodetic.h"
 #include "engine/core/engine.h"
 #include "engine/localization/streetview/place_recognizer.h"
+#include "engine/localization/streetview/street_view_pnp.h"
 
 namespace geoloc {
 
@@ -44,6 +51,13 @@ struct StreetViewEngineOptions {
   double street_view_sigma_m = 2.0;    // of the street views' own positions (GPS)
   double along_ray_sigma_m = 100;      // nearly uninformative
   double nominal_distance_m = 20;      // along the ray when there is no prior
+  // Seed 000 section 4.1: PnP against the keyframe's VO map points when it has them.
+  bool use_map_points = true;
+  int min_map_points = 12;             // fewer: the essential-matrix path
+  streetview::StreetViewPnpOptions pnp;
+  double pnp_angle_sigma_deg = 1.0;    // of the PnP direction from the street view
+  double pnp_rotation_sigma_deg = 1.0;
+  double scale_sigma_fraction = 0.05;  // of a VO distance scaled by the session's scale
 
   absl::Status Validate() const;
 };

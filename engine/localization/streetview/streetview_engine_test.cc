@@ -3,7 +3,9 @@
 // above and 3 m east of one of them, pitched down 20 deg, of a two-depth scene. The engine
 // must recognize that street view and return the camera rotation and a position on the ray
 // from the street view (placed by the prior) close to the truth; without the right street
-// view in reach it must refuse.
+// view in reach it must refuse. With the keyframe's VO map points (the two-depth scene's points
+// in a VO frame of another scale, rotation and origin) the engine runs seed 000 section 4.1's
+// PnP: with the session's metric scale the whole camera position is fixed.
 #include "engine/localization/streetview/streetview_engine.h"
 
 #include <unistd.h>
@@ -134,6 +136,117 @@ TEST_F(StreetViewEngineTest, RecognizesTheStreetViewAndFixesThePose) {
   const Eigen::Vector3d side = ray.cross(Eigen::Vector3d::UnitZ()).normalized();
   EXPECT_LT(side.dot(P * side), 25.0);
   std::printf("%s (%.0f ms)\n", fix.summary.c_str(), result->elapsed_ms);
+}
+
+// The keyframe's map points: on a grid of keyframe pixels, the two-depth scene's point seen
+// there (the near plane z = 20 m where it shows the reference's upper half, else the far plane
+// z = 28 m), in a VO frame x_vo = s R x_sv + t, observed with 0.5 px noise.
+std::vector<engine::MapPointObservation> MapPoints(double vo_scale, uint64_t seed) {
+  const cv::Matx33d K = svt::TestK();
+  const cv::Vec3d centre(3, -6, 0);
+  const cv::Matx33d R = svt::PitchDown(20);
+  const cv::Matx33d H_near_inv = svt::PlaneHomography(20, centre, R).inv();
+  const cv::Matx33d H_far_inv = svt::PlaneHomography(28, centre, R).inv();
+  const Eigen::Matrix3d vo_rot =
+      Eigen::AngleAxisd(0.7, Eigen::Vector3d(0.3, -0.5, 0.8).normalized()).toRotationMatrix();
+  const Eigen::Vector3d vo_t(4.0, -2.5, 11.0);
+  cv::RNG rng(seed);
+  std::vector<engine::MapPointObservation> points;
+  for (int a = 0; a < 9; ++a) {
+    for (int b = 0; b < 12; ++b) {
+      const cv::Vec3d q((b + 0.5) * 640 / 12.0, (a + 0.5) * 480 / 9.0, 1.0);
+      auto in_ref = [](const cv::Matx33d& H, const cv::Vec3d& x) {
+        const cv::Vec3d r = H * x;
+        return cv::Point2d(r[0] / r[2], r[1] / r[2]);
+      };
+      const cv::Point2d near = in_ref(H_near_inv, q), far = in_ref(H_far_inv, q);
+      double depth = 0;
+      if (near.x >= 0 && near.x < 640 && near.y >= 0 && near.y < 240) {
+        depth = 20;
+      } else if (far.x >= 0 && far.x < 640 && far.y >= 0 && far.y < 480) {
+        depth = 28;
+      } else {
+        continue;
+      }
+      const cv::Vec3d ray = R.t() * (K.inv() * q);  // in the street view's frame
+      const double lambda = (depth - centre[2]) / ray[2];
+      const cv::Vec3d x = centre + lambda * ray;
+      engine::MapPointObservation m;
+      m.point_id = static_cast<uint64_t>(a * 12 + b + 1);
+      m.point_in_vo = vo_scale * vo_rot * Eigen::Vector3d(x[0], x[1], x[2]) + vo_t;
+      m.pixel = Eigen::Vector2d(q[0] + rng.gaussian(0.5), q[1] + rng.gaussian(0.5));
+      points.push_back(m);
+    }
+  }
+  return points;
+}
+
+TEST_F(StreetViewEngineTest, PnpAgainstTheKeyframesMapPoints) {
+  auto engine = StreetViewEngine::Create(db_.get(), StreetViewEngineOptions());
+  ASSERT_TRUE(engine.ok()) << engine.status();
+  Eigen::Vector3d truth;
+  Eigen::Matrix3d true_rot;
+  engine::KeyframeInput input = Keyframe(3, &truth, &true_rot);
+  const double vo_scale = 0.37;  // VO units per metre
+  input.map_points = MapPoints(vo_scale, 11);
+  ASSERT_GT(input.map_points.size(), 60u);
+  engine::PositionPrior prior;
+  prior.position_in_enu = truth + Eigen::Vector3d(6, -4, 1);
+  prior.horizontal_sigma_m = 10;
+  input.position = prior;
+  engine::CameraAttitudePrior attitude;
+  attitude.enu_from_cam = Eigen::Quaterniond(true_rot);
+  input.attitude = attitude;
+  auto rotation_error_deg = [&](const engine::FixCandidate& fix) {
+    return Eigen::AngleAxisd(fix.enu_from_cam.rotation.toRotationMatrix() * true_rot.transpose())
+               .angle() * 180 / M_PI;
+  };
+  const Eigen::Vector3d ray = (truth - SvPosition(3)).normalized();
+  // With the session's metric scale: the camera position itself (truth 6.7 m from the view).
+  input.vo_metres_per_unit = 1.0 / vo_scale;
+  auto scaled = (*engine)->Localize(input);
+  ASSERT_TRUE(scaled.ok()) << scaled.status();
+  ASSERT_EQ(scaled->fixes.size(), 1u) << scaled->reason;
+  const engine::FixCandidate& fix = scaled->fixes[0];
+  EXPECT_EQ(db_->GetStreetView(fix.reference_id)->name, "street/sv_3.png");
+  EXPECT_NE(fix.summary.find("PnP against"), std::string::npos) << fix.summary;
+  const double error = (fix.enu_from_cam.translation - truth).norm();
+  std::printf("PnP with scale: position error %.3f m, rotation error %.3f deg\n  %s\n", error,
+              rotation_error_deg(fix), fix.summary.c_str());
+  EXPECT_LT(error, 0.5);
+  EXPECT_LT(rotation_error_deg(fix), 0.5);
+  // The covariance is tight in every direction (street-view sigma 2 m dominates).
+  const Eigen::Matrix3d P = fix.covariance.topLeftCorner<3, 3>();
+  EXPECT_LT(ray.dot(P * ray), 9.0);
+  // Without a scale: the direction from the street view by PnP, the distance by the prior.
+  input.vo_metres_per_unit.reset();
+  auto unscaled = (*engine)->Localize(input);
+  ASSERT_TRUE(unscaled.ok());
+  ASSERT_EQ(unscaled->fixes.size(), 1u) << unscaled->reason;
+  const Eigen::Vector3d err = unscaled->fixes[0].enu_from_cam.translation - truth;
+  const Eigen::Vector3d across = err - err.dot(ray) * ray;
+  std::printf("PnP without scale: across the direction %.3f m\n", across.norm());
+  EXPECT_LT(across.norm(), 0.5);
+  EXPECT_NEAR(err.dot(ray), (prior.position_in_enu - truth).dot(ray), 0.5);
+  EXPECT_GT(ray.dot(unscaled->fixes[0].covariance.topLeftCorner<3, 3>() * ray), 900.0);
+  // Too few map points: the essential-matrix fix, which says why.
+  input.map_points.resize(5);
+  auto few = (*engine)->Localize(input);
+  ASSERT_TRUE(few.ok());
+  ASSERT_EQ(few->fixes.size(), 1u) << few->reason;
+  EXPECT_NE(few->fixes[0].summary.find("no PnP: 5 map points < 12"), std::string::npos)
+      << few->fixes[0].summary;
+  // Map points of another scene (shuffled positions): PnP finds no consensus, E fix instead.
+  input.map_points = MapPoints(vo_scale, 11);
+  std::vector<Eigen::Vector3d> positions;
+  for (const auto& m : input.map_points) positions.push_back(m.point_in_vo);
+  for (size_t k = 0; k < input.map_points.size(); ++k) {
+    input.map_points[k].point_in_vo = positions[(k * 37 + 11) % positions.size()];
+  }
+  auto wrong = (*engine)->Localize(input);
+  ASSERT_TRUE(wrong.ok());
+  ASSERT_EQ(wrong->fixes.size(), 1u) << wrong->reason;
+  EXPECT_NE(wrong->fixes[0].summary.find("no PnP"), std::string::npos) << wrong->fixes[0].summary;
 }
 
 TEST_F(StreetViewEngineTest, GlobalModeAndRefusals) {
