@@ -259,21 +259,29 @@ TEST(Admission, BusySessionsTakeTurns) {
   ASSERT_TRUE(honest.Write(Wrap(TestSessionStart("uav-honest"))));
   ASSERT_TRUE(honest.WaitAccepted(std::chrono::seconds(10)).has_value());
   constexpr int kRounds = 20;
-  size_t worst_greedy_turns = 0;
+  size_t worst_greedy_turns = 0, greedy_during_waits = 0;
   for (uint64_t seq = 1; seq <= kRounds; ++seq) {
     const size_t greedy_before = greedy.PoseCount();
     ASSERT_TRUE(honest.Write(Wrap(TestKeyframe(seq))));
     ASSERT_TRUE(honest.WaitAck(seq, std::chrono::seconds(20))) << "honest seq " << seq;
     ASSERT_TRUE(honest.WaitPose(seq, std::chrono::seconds(20))) << "honest seq " << seq;
-    worst_greedy_turns = std::max(worst_greedy_turns, greedy.PoseCount() - greedy_before);
+    const size_t during = greedy.PoseCount() - greedy_before;
+    worst_greedy_turns = std::max(worst_greedy_turns, during);
+    greedy_during_waits += during;
   }
   stop = true;
   const size_t greedy_total = greedy.PoseCount();
-  std::cout << "greedy keyframes answered while one honest keyframe waited: worst "
-            << worst_greedy_turns << " (greedy answered " << greedy_total << " in all)\n";
-  // One turn (answer) per session with one worker; 4 allows for turns already under way and
-  // for delivery lagging the processing order.
-  EXPECT_LE(worst_greedy_turns, 4u);
+  const double mean_greedy_turns = static_cast<double>(greedy_during_waits) / kRounds;
+  std::cout << "greedy keyframes answered while one honest keyframe waited: mean "
+            << mean_greedy_turns << ", worst " << worst_greedy_turns << " (greedy answered "
+            << greedy_total << " in all)\n";
+  // One turn (answer) per session with one worker: about one greedy answer per honest wait.
+  // Counted where the client receives them, so a greedy answer delivered late lands in a later
+  // wait (bursts of up to 8 seen on a loaded machine): the mean is the robust figure, the worst
+  // bound only catches a session keeping the worker (then the greedy one answers its whole
+  // queue of 8, refilled, before the honest keyframe, every time).
+  EXPECT_LE(mean_greedy_turns, 3.0);  // measured 1.4-1.85
+  EXPECT_LE(worst_greedy_turns, 10u);
   EXPECT_GT(greedy_total, static_cast<size_t>(kRounds));  // the greedy one was served too
   greedy.Finish();
   flood.join();
