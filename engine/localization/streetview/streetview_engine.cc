@@ -16,6 +16,28 @@ namespace {
 
 constexpr double kDegToRad = M_PI / 180.0;
 
+// A street-view fix: the camera `distance` along the unit ray `d` from the street view at
+// `origin_in_enu`, with `along_sigma` / `across_sigma` along and across the ray and an isotropic
+// rotation sigma.
+engine::FixCandidate RayFix(int64_t view_id, const Eigen::Vector3d& origin_in_enu,
+                            const Eigen::Vector3d& d, double distance, double along_sigma,
+                            double across_sigma, const Eigen::Quaterniond& enu_from_cam,
+                            double rotation_sigma_rad) {
+  engine::FixCandidate fix;
+  fix.source = ReferenceKind::kStreetView;
+  fix.reference_id = view_id;
+  fix.enu_from_cam.rotation = enu_from_cam.normalized();
+  fix.enu_from_cam.translation = origin_in_enu + distance * d;
+  const Eigen::Matrix3d ddt = d * d.transpose();
+  fix.covariance.setZero();
+  fix.covariance.topLeftCorner<3, 3>() =
+      along_sigma * along_sigma * ddt +
+      across_sigma * across_sigma * (Eigen::Matrix3d::Identity() - ddt);
+  fix.covariance.bottomRightCorner<3, 3>() =
+      Eigen::Matrix3d::Identity() * rotation_sigma_rad * rotation_sigma_rad;
+  return fix;
+}
+
 }  // namespace
 
 absl::Status StreetViewEngineOptions::Validate() const {
@@ -238,19 +260,10 @@ absl::StatusOr<engine::EngineResult> StreetViewEngine::Localize(
           }
           const double across_sigma = std::hypot(
               options_.street_view_sigma_m, distance * options_.pnp_angle_sigma_deg * kDegToRad);
-          engine::FixCandidate fix;
-          fix.source = ReferenceKind::kStreetView;
-          fix.reference_id = view.id;
-          fix.enu_from_cam.rotation =
-              Eigen::Quaterniond(enu_from_sv * vo_from_sv.transpose() * vo_from_kf).normalized();
-          fix.enu_from_cam.translation = view.position_in_enu + distance * d;
-          const Eigen::Matrix3d ddt = d * d.transpose();
-          fix.covariance.setZero();
-          fix.covariance.topLeftCorner<3, 3>() =
-              along_sigma * along_sigma * ddt +
-              across_sigma * across_sigma * (Eigen::Matrix3d::Identity() - ddt);
-          const double rs = options_.pnp_rotation_sigma_deg * kDegToRad;
-          fix.covariance.bottomRightCorner<3, 3>() = Eigen::Matrix3d::Identity() * rs * rs;
+          engine::FixCandidate fix = RayFix(
+              view.id, view.position_in_enu, d, distance, along_sigma, across_sigma,
+              Eigen::Quaterniond(enu_from_sv * vo_from_sv.transpose() * vo_from_kf),
+              options_.pnp_rotation_sigma_deg * kDegToRad);
           fix.inliers = sv_in_vo->inliers;
           fix.score = std::min(1.0, sv_in_vo->inliers / 50.0);
           fix.summary = absl::StrFormat(
@@ -313,18 +326,10 @@ absl::StatusOr<engine::EngineResult> StreetViewEngine::Localize(
   }
   const double across_sigma =
       std::hypot(options_.street_view_sigma_m, distance * options_.angle_sigma_deg * kDegToRad);
-  engine::FixCandidate fix;
-  fix.source = ReferenceKind::kStreetView;
-  fix.reference_id = view.id;
-  fix.enu_from_cam.rotation = Eigen::Quaterniond(enu_from_sv * q_from_sv.transpose()).normalized();
-  fix.enu_from_cam.translation = view.position_in_enu + distance * d;
-  const Eigen::Matrix3d ddt = d * d.transpose();
-  fix.covariance.setZero();
-  fix.covariance.topLeftCorner<3, 3>() =
-      along_sigma * along_sigma * ddt +
-      across_sigma * across_sigma * (Eigen::Matrix3d::Identity() - ddt);
-  const double rs = options_.rotation_sigma_deg * kDegToRad;
-  fix.covariance.bottomRightCorner<3, 3>() = Eigen::Matrix3d::Identity() * rs * rs;
+  engine::FixCandidate fix =
+      RayFix(view.id, view.position_in_enu, d, distance, along_sigma, across_sigma,
+             Eigen::Quaterniond(enu_from_sv * q_from_sv.transpose()),
+             options_.rotation_sigma_deg * kDegToRad);
   fix.inliers = pose_inliers;
   fix.score = std::min(1.0, pose_inliers / 100.0);
   fix.summary = absl::StrFormat(
