@@ -19,8 +19,9 @@ Exit 0 pass, 1 fail, 77 skipped (a missing tool, said why).
 Determinism, measured (12 sessions of this flight on one server, windows 1, 4 and 8, machine
 loaded): the live KeyframePoses (first answer per keyframe) are bit-identical (ortho RANSAC,
 USAC and the KD-trees are seeded; fusion's live answers never use the background solve), once
-load shedding is off (admission.max_queue_wait_ms = 0: a keyframe that waited over 1 s for a
-worker is answered fusion-only, which is machine load, not input). So live poses are held to
+load shedding is off (admission.max_queue_wait_ms = 0 and admission.pose_deadline_ms = 0: a
+keyframe that waited over 1 s for a worker, or planned past the pose deadline at enqueue, is
+answered fusion-only, which is machine load, not input). So live poses are held to
 the C++ client's printing precision only: poses.csv has latitude / longitude and quaternions
 to 1e-9 (deg), heights to 1e-4 m, metric scale to 9 significant digits, covariances to 6;
 Python and Node hold full doubles and must agree exactly. The corrected (final) poses are not
@@ -86,11 +87,17 @@ class Server:
         server = os.path.join(bin_dir, "geoloc-server")
         argv = [server, "--map", map_path, "--listen", "127.0.0.1:0", "--port-file",
                 self.port_file]
-        # Load shedding answers a keyframe that waited over a second for a worker fusion-only:
-        # on this shared 2-core machine that is machine load, not input, and would make the
-        # same flight get different poses. The contract is about the wire, so it is off.
-        if "--admission-max-queue-wait-ms" in run([server, "--help"])[1]:
+        # Load shedding answers a keyframe fusion-only when it waited over a second for a worker
+        # (max_queue_wait_ms) or when its lateness plus the expected engine time passes the pose
+        # deadline (pose_deadline_ms, planned at enqueue): on this shared 2-core machine both are
+        # machine load, not input, and would make the same flight get different poses (CI saw
+        # seq 2 planned fusion-only for the C++ client only). The contract is about the wire, so
+        # both are off.
+        server_help = run([server, "--help"])[1]
+        if "--admission-max-queue-wait-ms" in server_help:
             argv += ["--admission-max-queue-wait-ms", "0"]
+        if "--admission-pose-deadline-ms" in server_help:
+            argv += ["--admission-pose-deadline-ms", "0"]
         self.proc = subprocess.Popen(argv, stdout=self.log, stderr=self.log)
         deadline = time.monotonic() + 30
         while time.monotonic() < deadline:
