@@ -189,9 +189,14 @@ absl::StatusOr<Features> ExtractFeatures(const cv::Mat& image, const FeatureOpti
       }
     }
     // Each view may contribute a generous share; the final cut keeps the strongest overall.
+    // A single view (no affine tilts) gets exactly max_features: the detector keeps the
+    // strongest by response before it computes descriptors, which is the final cut already, so
+    // a larger share only computed descriptors for keypoints that KeepStrongest then dropped
+    // (up to twice the SIFT descriptor work per keyframe).
     const int per_view =
-        options.max_features == 0
-            ? 0
+        options.max_features == 0 ? 0
+        : views.size() == 1
+            ? options.max_features
             : std::max(100, 2 * options.max_features / static_cast<int>(views.size()));
     std::vector<cv::Mat> descriptor_blocks;
     for (const View& view : views) {
