@@ -415,6 +415,9 @@ v1::KeyframePose Session::EstimatePose(const v1::Keyframe& keyframe, const Keyfr
     Record("engines", engines_begin);
     if (options_.geolocate_markers && !markers.empty()) GeolocateMarkers(keyframe, markers, answer);
   }
+  if (options_.markers.client_tracks.enabled && keyframe.detections_size() > 0) {
+    GeolocateTracksByRays(keyframe, answer);
+  }
   v1::KeyframePose pose = ToWirePose(*map_, answer);
   pose.set_degraded(turn.degrade);
   if (pose.has_position()) {
@@ -504,35 +507,99 @@ FusedPose Session::AddEngineFixes(const v1::Keyframe& keyframe, const FusedPose&
 }
 
 void Session::GeolocateObjects(const v1::Keyframe& keyframe, const OrthoRegistration& reg) {
+  ortho_objects_seq_ = keyframe.seq();  // this keyframe's tracks take the ortho path
   const std::vector<DetectionBox> boxes = ToDetectionBoxes(keyframe);
   if (boxes.empty() || objects_.AddDetections(reg, camera_model_, boxes, nullptr) == 0) return;
   for (const DetectionBox& box : boxes) {
     const std::optional<ObjectEstimate> estimate = objects_.TakeIfChanged(box.track_id);
     if (!estimate) continue;
-    const GeodeticPoint g = map_->frame.ToGeodetic(estimate->position_enu);
-    v1::FlightUpdate update;
-    v1::ObjectUpdate* o = update.mutable_object();
-    o->set_track_id(estimate->track_id);
-    o->set_class_name(estimate->class_name);
-    o->mutable_position()->set_latitude_deg(g.latitude_deg);
-    o->mutable_position()->set_longitude_deg(g.longitude_deg);
-    o->mutable_position()->set_height_m(g.height_m);
-    o->set_sigma_m(estimate->sigma_m);
-    o->set_observation_count(estimate->observations);
-    ObjectRecord record;
-    record.session_id = record_.id;
-    record.track_id = estimate->track_id;
-    record.class_name = estimate->class_name;
-    record.latitude_deg = g.latitude_deg;
-    record.longitude_deg = g.longitude_deg;
-    record.height_m = g.height_m;
-    record.sigma_m = estimate->sigma_m;
-    record.observation_count = estimate->observations;
-    if (absl::Status s = map_->db->UpsertObject(record); !s.ok()) {
-      object_updates_.push_back(ErrorUpdate(keyframe.seq(), absl::UnavailableError(absl::StrCat(
-                                                                 "object not logged: ", s.message()))));
+    QueueObjectUpdate(keyframe.seq(), estimate->track_id, estimate->class_name,
+                      estimate->position_enu, estimate->sigma_m, estimate->observations);
+  }
+}
+
+void Session::QueueObjectUpdate(uint64_t seq, uint64_t track_id, const std::string& class_name,
+                                const Eigen::Vector3d& enu, double sigma_m, int observations) {
+  const GeodeticPoint g = map_->frame.ToGeodetic(enu);
+  v1::FlightUpdate update;
+  v1::ObjectUpdate* o = update.mutable_object();
+  o->set_track_id(track_id);
+  o->set_class_name(class_name);
+  o->mutable_position()->set_latitude_deg(g.latitude_deg);
+  o->mutable_position()->set_longitude_deg(g.longitude_deg);
+  o->mutable_position()->set_height_m(g.height_m);
+  o->set_sigma_m(sigma_m);
+  o->set_observation_count(observations);
+  ObjectRecord record;
+  record.session_id = record_.id;
+  record.track_id = track_id;
+  record.class_name = class_name;
+  record.latitude_deg = g.latitude_deg;
+  record.longitude_deg = g.longitude_deg;
+  record.height_m = g.height_m;
+  record.sigma_m = sigma_m;
+  record.observation_count = observations;
+  if (absl::Status s = map_->db->UpsertObject(record); !s.ok()) {
+    object_updates_.push_back(ErrorUpdate(
+        seq, absl::UnavailableError(absl::StrCat("object not logged: ", s.message()))));
+  }
+  object_updates_.push_back(std::move(update));
+}
+
+namespace {
+
+// The answered pose's 6x6 covariance ([east, north, up, rotation]): position as fused,
+// rotation from the heading sigma (the tilt is observed at least as well as the heading by VO +
+// fixes).
+Eigen::Matrix<double, 6, 6> AnsweredPoseCovariance(const FusedPose& pose) {
+  Eigen::Matrix<double, 6, 6> covariance = Eigen::Matrix<double, 6, 6>::Zero();
+  covariance.topLeftCorner<3, 3>() = pose.position_covariance;
+  const double rot_sigma = std::max(pose.heading_sigma_deg, 0.05) * M_PI / 180;
+  covariance.bottomRightCorner<3, 3>() = Eigen::Matrix3d::Identity() * rot_sigma * rot_sigma;
+  return covariance;
+}
+
+}  // namespace
+
+void Session::GeolocateTracksByRays(const v1::Keyframe& keyframe, const FusedPose& pose) {
+  if (pose.state == PoseState::kNotInitialized) return;  // no camera pose to cast rays from
+  if (ortho_objects_seq_ == keyframe.seq()) return;      // projected through its registration
+  if (!track_rays_) {
+    auto created = TrackRayAccumulator::Create(options_.markers.client_tracks);
+    if (!created.ok()) {
+      LOG(WARNING) << "session " << record_.public_id << ": track ray accumulator: "
+                   << created.status().message();
+      return;
     }
-    object_updates_.push_back(std::move(update));
+    track_rays_.emplace(*std::move(created));
+  }
+  const std::vector<DetectionBox> boxes = ToDetectionBoxes(keyframe);
+  auto added = track_rays_->AddKeyframe(pose.enu_from_cam, AnsweredPoseCovariance(pose),
+                                        camera_model_, boxes);
+  if (!added.ok()) {
+    GEOLOC_LOG_DEBUG << "session " << record_.public_id << " seq " << keyframe.seq()
+                     << ": tracks not accumulated: " << added.status().message();
+    return;
+  }
+  const std::vector<uint64_t> ortho_ids = objects_.TrackIds();
+  const std::set<uint64_t> ortho_tracks(ortho_ids.begin(), ortho_ids.end());
+  std::set<uint64_t> done;
+  for (const DetectionBox& box : boxes) {
+    if (!done.insert(box.track_id).second || ortho_tracks.count(box.track_id)) continue;
+    absl::Status why;
+    const std::optional<TrackRayEstimate> e = track_rays_->TakeIfChanged(box.track_id, &why);
+    if (!e) {
+      if (!why.ok() && !absl::IsNotFound(why)) {
+        GEOLOC_LOG_DEBUG << "session " << record_.public_id << " seq " << keyframe.seq()
+                         << ": track " << box.track_id << " not geolocated: " << why.message();
+      }
+      continue;
+    }
+    LOG(INFO) << absl::StrFormat(
+        "session %s seq %d: track %d (%s) geolocated by rays from %d of %d keyframes (baseline "
+        "%.1f deg), sigma %.3f m", record_.public_id, keyframe.seq(), e->track_id, e->class_name,
+        e->keyframes, e->observations, e->baseline_deg, e->sigma_m);
+    QueueObjectUpdate(keyframe.seq(), e->track_id, e->class_name, e->enu, e->sigma_m, e->keyframes);
   }
 }
 
@@ -540,12 +607,7 @@ void Session::GeolocateMarkers(const v1::Keyframe& keyframe,
                                const std::vector<engine::MarkerSighting>& sightings,
                                const FusedPose& pose) {
   if (pose.state == PoseState::kNotInitialized) return;  // no camera pose to place them from
-  // The answered pose's covariance: position as fused, rotation from the heading sigma (the
-  // tilt is observed at least as well as the heading by VO + fixes).
-  Eigen::Matrix<double, 6, 6> covariance = Eigen::Matrix<double, 6, 6>::Zero();
-  covariance.topLeftCorner<3, 3>() = pose.position_covariance;
-  const double rot_sigma = std::max(pose.heading_sigma_deg, 0.05) * M_PI / 180;
-  covariance.bottomRightCorner<3, 3>() = Eigen::Matrix3d::Identity() * rot_sigma * rot_sigma;
+  const Eigen::Matrix<double, 6, 6> covariance = AnsweredPoseCovariance(pose);
   std::map<std::string, std::vector<MarkerDetection>> unknown;
   for (const engine::MarkerSighting& m : sightings) {
     if (m.surveyed) continue;  // a fix already
@@ -598,30 +660,9 @@ void Session::GeolocateMarkers(const v1::Keyframe& keyframe,
             g.keyframes, g.metric ? "PnP depth" : "rays", g.baseline_deg, sigma);
       }
       markers_sent_[{dictionary, g.marker_id}] = g;
-      const GeodeticPoint at = map_->frame.ToGeodetic(g.enu);
-      v1::FlightUpdate update;
-      v1::ObjectUpdate* o = update.mutable_object();
-      o->set_track_id(MarkerTrackId(dictionary, g.marker_id));
-      o->set_class_name(absl::StrCat("marker:", dictionary, ":", g.marker_id));
-      o->mutable_position()->set_latitude_deg(at.latitude_deg);
-      o->mutable_position()->set_longitude_deg(at.longitude_deg);
-      o->mutable_position()->set_height_m(at.height_m);
-      o->set_sigma_m(sigma);
-      o->set_observation_count(g.keyframes);
-      ObjectRecord record;
-      record.session_id = record_.id;
-      record.track_id = o->track_id();
-      record.class_name = o->class_name();
-      record.latitude_deg = at.latitude_deg;
-      record.longitude_deg = at.longitude_deg;
-      record.height_m = at.height_m;
-      record.sigma_m = sigma;
-      record.observation_count = g.keyframes;
-      if (absl::Status s = map_->db->UpsertObject(record); !s.ok()) {
-        object_updates_.push_back(ErrorUpdate(keyframe.seq(), absl::UnavailableError(absl::StrCat(
-                                                                   "object not logged: ", s.message()))));
-      }
-      object_updates_.push_back(std::move(update));
+      QueueObjectUpdate(keyframe.seq(), MarkerTrackId(dictionary, g.marker_id),
+                        absl::StrCat("marker:", dictionary, ":", g.marker_id), g.enu, sigma,
+                        g.keyframes);
     }
     for (const auto& [id, why] : refused) {
       GEOLOC_LOG_DEBUG << "session " << record_.public_id << " seq " << keyframe.seq()

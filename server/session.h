@@ -127,6 +127,16 @@ class Session {
   // twice the keyframes of the one last answered.
   void GeolocateMarkers(const v1::Keyframe& keyframe,
                         const std::vector<engine::MarkerSighting>& sightings, const FusedPose& pose);
+  // The client's detection tracks of a keyframe without an ortho registration (the ray path,
+  // options_.markers.client_tracks): adds their box-centre rays from the answered pose to the
+  // session's TrackRayAccumulator and queues an ObjectUpdate (and logs the object) for every
+  // track newly geolocated, moved beyond its sigma or tightened (TakeIfChanged). Tracks the
+  // ortho path geolocates are answered by it alone.
+  void GeolocateTracksByRays(const v1::Keyframe& keyframe, const FusedPose& pose);
+  // Queues the ObjectUpdate of one object and logs it in the results store (an Error update
+  // too when the store refuses it).
+  void QueueObjectUpdate(uint64_t seq, uint64_t track_id, const std::string& class_name,
+                         const Eigen::Vector3d& enu, double sigma_m, int observations);
   // Feeds the keyframes already persisted for a resumed session back into fusion, in seq order,
   // each with what fusion consumed for it (`inputs`: observations as fusion took them, the
   // engines' fixes, then the window re-solve that followed them), so the resumed fusion state is
@@ -153,6 +163,10 @@ class Session {
   mutable std::mutex replayed_mu_;
   std::map<uint64_t, FusedPose> replayed_corrections_;
   ObjectGeolocator objects_;                   // per-track ground points through ortho fixes
+  uint64_t ortho_objects_seq_ = 0;  // the last keyframe whose tracks went through a registration
+  // Client tracks by ray convergence (created on first use; like the markers' sightings, a
+  // resumed session starts them afresh).
+  std::optional<TrackRayAccumulator> track_rays_;
   std::vector<v1::FlightUpdate> object_updates_;  // produced while answering a keyframe
   // Unknown markers, per dictionary (the sightings of a resumed session's earlier keyframes
   // are not persisted: a resumed session starts them afresh), and what was last answered.

@@ -10,6 +10,7 @@ geoloc_add_library(NAME markers
     ground_plane_scale.cc
     marker_point_fusion.cc
     marker_session.cc
+    track_rays.cc
   PUBLIC_LINK_LIBS geoloc::geometry geoloc::image geoloc::map geoloc::geo Eigen3::Eigen
     opencv_core opencv_aruco absl::status absl::statusor
   PRIVATE_LINK_LIBS opencv_imgproc opencv_calib3d absl::strings)
@@ -32,6 +33,8 @@ geoloc_add_test(NAME markers/marker_point_fusion SRCS marker_point_fusion_test.c
   LINK_LIBS geoloc::markers)
 geoloc_add_test(NAME markers/marker_session SRCS marker_session_test.cc
   LINK_LIBS geoloc::markers geoloc::marker_scene)
+geoloc_add_test(NAME markers/track_rays SRCS track_rays_test.cc
+  LINK_LIBS geoloc::markers opencv_calib3d)
 geoloc_add_test(NAME markers/marker_frames SRCS marker_frames_test.cc
   LINK_LIBS geoloc::markers)
 # Detection + PnP on the OpenCV tutorial photos (../shared/data/aruco_opencv_tutorial);

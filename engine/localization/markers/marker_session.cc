@@ -16,6 +16,9 @@ absl::Status MarkerSessionOptions::Validate() const {
     return absl::InvalidArgumentError("max_markers must be >= 1, max_keyframes_per_marker >= min_keyframes");
   }
   if (!(camera_sigma_floor_m > 0)) return absl::InvalidArgumentError("camera_sigma_floor_m must be > 0");
+  if (absl::Status s = client_tracks.Validate(); !s.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("client_tracks: ", s.message()));
+  }
   return absl::OkStatus();
 }
 

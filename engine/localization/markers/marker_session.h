@@ -21,6 +21,7 @@
 #include "engine/localization/markers/line_convergence.h"
 #include "engine/localization/markers/marker_detector.h"
 #include "engine/localization/markers/marker_point_fusion.h"
+#include "engine/localization/markers/track_rays.h"
 
 namespace geoloc {
 
@@ -30,8 +31,13 @@ struct MarkerSessionOptions {
   int max_markers = 64;         // ids kept per session (further ids are ignored)
   int max_keyframes_per_marker = 200;  // oldest sightings dropped beyond this
   double camera_sigma_floor_m = 0.05;  // floor of the camera position sigma per axis
+  // The client's own detection tracks in keyframes without an ortho registration, by the
+  // convergence of their rays through the same fused poses (track_rays.h; the server's
+  // objects.rays.*). Carried here so that the session gets them with the marker options.
+  TrackRayOptions client_tracks;
 
-  // INVALID_ARGUMENT for bad ray options, min_keyframes < 2, non-positive limits or floor.
+  // INVALID_ARGUMENT for bad ray options, min_keyframes < 2, non-positive limits or floor, bad
+  // client_tracks.
   absl::Status Validate() const;
 };
 
