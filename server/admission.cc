@@ -31,6 +31,12 @@ absl::Status AdmissionOptions::Validate() const {
   if (answer_threads < 0 || answer_threads > 64) {
     return bad("admission.answer_threads must be in [0, 64]");
   }
+  if (reserved_engine_lanes < 0 || reserved_engine_lanes > 64) {
+    return bad("admission.reserved_engine_lanes must be in [0, 64]");
+  }
+  if (background_nice < 0 || background_nice > 19) {
+    return bad("admission.background_nice must be in [0, 19] (0: off)");
+  }
   if (!(resume_ttl_s > 0 && std::isfinite(resume_ttl_s))) {
     return bad("admission.resume_ttl_s must be > 0");
   }

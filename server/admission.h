@@ -41,6 +41,16 @@ struct AdmissionOptions {
   // calls): engine turns (keyframes and LocalizeFrame) run on at most worker_threads workers at
   // once, so a fusion-only answer never waits for an engine turn to free a worker.
   int answer_threads = 1;
+  // Engine lanes kept for real-time keyframes (priority class 0): engine turns of class 1
+  // (recordings replayed faster than real time, LocalizeFrame) run on at most
+  // max(1, worker_threads - this) workers at once, so a real-time keyframe's engine turn never
+  // waits for a long class-1 turn to end. 0: none kept.
+  int reserved_engine_lanes = 1;
+  // OS nice value (Linux, per thread) at which a worker runs a class-1 engine turn, its own
+  // restored after, so real-time turns get the cores first; 0 = off. Needs the right to lower
+  // a thread's nice value back (root / CAP_SYS_NICE, or RLIMIT_NICE: ulimit -e 20, systemd
+  // LimitNICE=0); without it the server logs a warning and runs them at normal priority.
+  int background_nice = 10;
   double resume_ttl_s = 24 * 3600;     // a resume token expires this long after its last keyframe
   int max_concurrent_streams = 100;    // HTTP/2 SETTINGS_MAX_CONCURRENT_STREAMS per connection
   double keepalive_time_s = 30;        // server pings an idle connection this often

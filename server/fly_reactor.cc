@@ -173,7 +173,8 @@ void FlyReactor::OnReadDone(bool ok) {
                     received_at = std::chrono::steady_clock::now()] {
                      IngestKeyframe(keyframe, received_at);
                      return std::vector<v1::FlightUpdate>{};
-                   });
+                   },
+                   ingest_class_.load());
       break;
     case v1::FlightMessage::kEnd:
       end_received_ = true;
@@ -220,6 +221,7 @@ void FlyReactor::IngestKeyframe(std::shared_ptr<const v1::Keyframe> keyframe,
   // its time has come, so a replay never runs slower than real time because of them.
   const double ahead_s = due_s - std::chrono::duration<double>(queued_at.time_since_epoch()).count();
   const int priority_class = ingest.stored && ahead_s > kAheadOfClockS ? 1 : 0;
+  if (ingest.stored) ingest_class_.store(priority_class);
   // Whether its engine turn can still make the deadline behind the engine turns queued ahead
   // of it (those of its priority class or before): if not, it is answered fusion-only on an
   // answer worker at once rather than degraded after waiting for an engine lane.
@@ -228,9 +230,13 @@ void FlyReactor::IngestKeyframe(std::shared_ptr<const v1::Keyframe> keyframe,
   if (engines) {
     const TurnBudget server = serving_->engine_turns.Snapshot();
     std::lock_guard<std::mutex> budget(budget_mutex_);
+    // Class-1 engine turns run on the background lanes only (admission.reserved_engine_lanes
+    // are kept for class 0).
+    const size_t lanes = priority_class >= 1 ? std::min(pool_->heavy_limit(),
+                                                        pool_->background_heavy_limit())
+                                             : pool_->heavy_limit();
     planned_degrade = turn_budget_.PlanReason(options_.admission, -ahead_s * 1000,
-                                              pool_->heavy_backlog(priority_class),
-                                              pool_->heavy_limit(), server);
+                                              pool_->heavy_backlog(priority_class), lanes, server);
   }
   const bool heavy = engines && planned_degrade.empty();
   absl::MutexLock lock(&mutex_);

@@ -95,6 +95,10 @@ class FlyReactor : public grpc::ServerBidiReactor<v1::FlightMessage, v1::FlightU
   std::shared_ptr<SerialQueue> queue_;         // stage 2 of each keyframe, SessionEnd
   // Touched only by ingest_queue_'s tasks, which run one at a time.
   CaptureClock capture_clock_;
+  // The priority class of this session's last keyframe (1: ahead of its capture clock, a
+  // replay): its next keyframes' stage 1 takes that class on the ingest pool, so a real-time
+  // drone's acks never wait behind the ingest turns of sessions replaying flat out.
+  std::atomic<int> ingest_class_{0};
   // Touched only by queue_'s tasks, which run one at a time: when the previous one finished,
   // and the session's engine turn time.
   std::chrono::steady_clock::time_point last_task_end_;

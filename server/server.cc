@@ -6,9 +6,12 @@
 
 #include <malloc.h>
 
+#include <opencv2/core/utility.hpp>
+
 #include <algorithm>
 #include <chrono>
 #include <iterator>
+#include <thread>
 #include <limits>
 #include <fstream>
 
@@ -111,6 +114,21 @@ absl::Status GeolocServer::Start() {
   pool_ = std::make_unique<ThreadPool>(options_.worker_threads + options_.admission.answer_threads,
                                        options_.max_queued_tasks);
   pool_->set_heavy_limit(options_.worker_threads);
+  pool_->set_heavy_reserved(static_cast<size_t>(options_.admission.reserved_engine_lanes));
+  if (!pool_->set_background_nice(options_.admission.background_nice)) {
+    LOG(WARNING) << "admission.background_nice " << options_.admission.background_nice
+                 << " is off: this process may not restore a thread's nice value (needs "
+                    "CAP_SYS_NICE or RLIMIT_NICE, e.g. ulimit -e 20); class-1 engine turns run at "
+                    "normal priority";
+  } else if (pool_->background_nice() > 0) {
+    // Threads inherit the nice value of the thread that creates them: start OpenCV's worker
+    // threads (TBB) now, at the process's own priority, or the first parallel region of a
+    // class-1 engine turn would create them at admission.background_nice for good (seen:
+    // two threads left at nice 10 after a few LocalizeFrame calls).
+    cv::parallel_for_(cv::Range(0, 4 * std::max(1, cv::getNumThreads())), [](const cv::Range&) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    });
+  }
   // Stage 1 is bounded by each session's backlog (reads pause at max_inflight_keyframes), so its
   // queue needs no bound of its own.
   ingest_pool_ = std::make_unique<ThreadPool>(options_.admission.ingest_threads,

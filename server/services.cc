@@ -50,8 +50,12 @@ grpc::ServerUnaryReactor* RunUnary(grpc::CallbackServerContext* context, ThreadP
   }
   const auto queued_at = std::chrono::steady_clock::now();
   // LocalizeFrame runs the engines: its turns count against the pool's engine lanes, and its
-  // time in the server's engine turn estimate.
+  // time in the server's engine turn estimate. They are class 1 (background), as replays are:
+  // behind real-time keyframes' turns, on at most the background engine lanes
+  // (admission.reserved_engine_lanes are kept for real-time keyframes) and at
+  // admission.background_nice. Map calls are light class-0 turns.
   const bool heavy = std::string_view(stage) == "localize_frame";
+  const int priority_class = heavy ? 1 : 0;
   auto task = [reactor, serving, stage, queued_at, heavy, work = std::move(work)]() mutable {
     const auto begin = std::chrono::steady_clock::now();
     const absl::Status status = work();
@@ -65,9 +69,10 @@ grpc::ServerUnaryReactor* RunUnary(grpc::CallbackServerContext* context, ThreadP
   const std::vector<std::shared_ptr<SerialQueue>>& lanes = serving->unary_lanes;
   const bool queued =
       lanes.empty()
-          ? pool->SubmitAt(0, pool->virtual_now(), std::move(task), /*bounded=*/true, heavy)
-          : lanes[serving->next_unary_lane.fetch_add(1) % lanes.size()]->Submit(std::move(task),
-                                                                                0, heavy);
+          ? pool->SubmitAt(priority_class, pool->virtual_now(), std::move(task),
+                           /*bounded=*/true, heavy)
+          : lanes[serving->next_unary_lane.fetch_add(1) % lanes.size()]->Submit(
+                std::move(task), priority_class, heavy);
   if (!queued) {
     serving->metrics.unary_inflight.fetch_sub(1);
     refuse("server work queue is full");

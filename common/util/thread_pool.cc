@@ -2,10 +2,36 @@
 #include "common/util/thread_pool.h"
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <utility>
 
+#ifdef __linux__
+#include <sys/resource.h>
+#include <unistd.h>
+#endif
+
 namespace geoloc {
+namespace {
+
+// Per-thread nice values: Linux keeps one per thread (PRIO_PROCESS with a thread id).
+#ifdef __linux__
+bool GetThreadNice(int* nice) {
+  errno = 0;
+  const int value = getpriority(PRIO_PROCESS, static_cast<id_t>(gettid()));
+  if (value == -1 && errno != 0) return false;
+  *nice = value;
+  return true;
+}
+bool SetThreadNice(int nice) {
+  return setpriority(PRIO_PROCESS, static_cast<id_t>(gettid()), nice) == 0;
+}
+#else
+bool GetThreadNice(int*) { return false; }
+bool SetThreadNice(int) { return false; }
+#endif
+
+}  // namespace
 
 ThreadPool::ThreadPool(size_t num_threads, size_t max_queued)
     : max_queued_(max_queued == 0 ? 1 : max_queued) {
@@ -43,6 +69,49 @@ size_t ThreadPool::heavy_limit() const {
   return heavy_limit_;
 }
 
+void ThreadPool::set_heavy_reserved(size_t reserved) {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    heavy_reserved_ = reserved;
+  }
+  cv_.notify_all();
+}
+
+size_t ThreadPool::BackgroundHeavyLimitLocked() const {
+  if (heavy_limit_ == 0) return std::numeric_limits<size_t>::max();
+  return heavy_limit_ > heavy_reserved_ ? heavy_limit_ - heavy_reserved_ : 1;
+}
+
+size_t ThreadPool::background_heavy_limit() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return BackgroundHeavyLimitLocked();
+}
+
+size_t ThreadPool::background_heavy_running() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return background_heavy_running_;
+}
+
+bool ThreadPool::set_background_nice(int nice) {
+  bool ok = nice == 0;
+  if (nice > 0 && nice < 20) {
+    // Probe on a thread of its own: raise its nice value and lower it back, as a worker would.
+    std::thread probe([nice, &ok] {
+      int own = 0;
+      ok = GetThreadNice(&own) && own < nice && SetThreadNice(nice) && SetThreadNice(own);
+    });
+    probe.join();
+  }
+  std::lock_guard<std::mutex> lock(mutex_);
+  background_nice_ = ok ? nice : 0;
+  return ok;
+}
+
+int ThreadPool::background_nice() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return background_nice_;
+}
+
 size_t ThreadPool::heavy_backlog(int max_class) const {
   std::lock_guard<std::mutex> lock(mutex_);
   size_t backlog = heavy_running_;
@@ -54,13 +123,21 @@ size_t ThreadPool::heavy_backlog(int max_class) const {
 }
 
 ThreadPool::TaskMap::iterator ThreadPool::NextRunnableLocked() {
-  // Below the limit any task starts (heavy_running_ <= running_ < limit). At the limit only a
-  // light task does, on a worker beyond the limit, and only while a heavy task holds a worker:
-  // without heavy work the pool runs `limit` tasks at once, as a pool of `limit` threads would.
-  if (heavy_limit_ == 0 || running_ < heavy_limit_) return tasks_.begin();
-  if (heavy_running_ == 0) return tasks_.end();
-  return std::find_if(tasks_.begin(), tasks_.end(),
-                      [](const auto& entry) { return !entry.second.heavy; });
+  if (heavy_limit_ == 0) return tasks_.begin();
+  // A light task starts below the limit, and beyond it (on a worker past the limit) only while
+  // a heavy task holds a worker: without heavy work the pool runs `limit` tasks at once, as a
+  // pool of `limit` threads would. A heavy task starts while fewer than `limit` heavy ones run
+  // (light ones do not hold its lane), a background one (class >= 1) only while fewer than
+  // the background limit of them run: the reserved lanes stay free for class 0.
+  const bool light_may_start = running_ < heavy_limit_ || heavy_running_ > 0;
+  const bool heavy_may_start = heavy_running_ < heavy_limit_;
+  const bool background_may_start =
+      heavy_may_start && background_heavy_running_ < BackgroundHeavyLimitLocked();
+  if (!light_may_start && !heavy_may_start) return tasks_.end();
+  return std::find_if(tasks_.begin(), tasks_.end(), [&](const auto& entry) {
+    if (!entry.second.heavy) return light_may_start;
+    return std::get<0>(entry.first) >= 1 ? background_may_start : heavy_may_start;
+  });
 }
 
 double ThreadPool::virtual_now() const {
@@ -121,8 +198,12 @@ size_t ThreadPool::queued() const {
 }
 
 void ThreadPool::WorkerLoop() {
+  int own_nice = 0;
+  const bool knows_nice = GetThreadNice(&own_nice);
   for (;;) {
     Task task;
+    bool background = false;
+    int nice = 0;
     {
       std::unique_lock<std::mutex> lock(mutex_);
       TaskMap::iterator next;
@@ -139,9 +220,17 @@ void ThreadPool::WorkerLoop() {
       if (task.heavy) {
         if (--heavy_queued_[priority_class] == 0) heavy_queued_.erase(priority_class);
         ++heavy_running_;
+        background = priority_class >= 1;
+        if (background) ++background_heavy_running_;
       }
+      nice = background && knows_nice ? background_nice_ : 0;
     }
+    // A background engine turn runs at a lower OS priority, so real-time turns get the cores
+    // first; the worker's own priority comes back before its next task (set_background_nice
+    // checked that it can).
+    const bool reniced = nice > own_nice && SetThreadNice(nice);
     task.run();
+    if (reniced) SetThreadNice(own_nice);
     const bool heavy = task.heavy;
     task.run = nullptr;  // release what the task held before the next wait
     bool limited = false;
@@ -149,6 +238,7 @@ void ThreadPool::WorkerLoop() {
       std::lock_guard<std::mutex> lock(mutex_);
       --running_;
       if (heavy) --heavy_running_;
+      if (background) --background_heavy_running_;
       if (tasks_.empty() && running_ == 0) idle_cv_.notify_all();
       limited = heavy_limit_ > 0;
     }

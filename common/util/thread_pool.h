@@ -18,7 +18,16 @@
 // worker, light tasks may also start on the threads beyond L (heavy ones never do). The server
 // marks engine turns heavy and gives the pool admission.answer_threads threads beyond
 // worker_threads, so a cheap (fusion-only) answer never waits behind engine turns for a free
-// worker, and a server without engine work still runs worker_threads tasks at once.
+// worker, and a server without engine work still runs worker_threads tasks at once. A heavy
+// task starts whenever fewer than L heavy ones run and a worker is free (light tasks running
+// do not hold its lane).
+// Background heavy tasks (priority class >= 1: replays, LocalizeFrame): with a reserve R
+// (set_heavy_reserved), at most max(1, L - R) of them run at once, whether class-0 work is
+// queued or not, so R engine lanes are always free for a class-0 turn when it arrives: a
+// real-time keyframe's engine turn never waits for a long background turn to end (with L = 2,
+// R = 1: background heavy work holds at most one lane). With set_background_nice(n) a worker
+// runs a background heavy task at OS nice n (Linux, per thread), its own nice restored after,
+// so a real-time turn also gets the cores first.
 #pragma once
 
 #include <chrono>
@@ -78,12 +87,26 @@ class ThreadPool {
   size_t heavy_limit() const;
   // Heavy tasks running plus those queued in priority classes up to `max_class`.
   size_t heavy_backlog(int max_class = std::numeric_limits<int>::max()) const;
+  // Heavy lanes kept for priority class 0 (see above); 0, the default: none.
+  void set_heavy_reserved(size_t reserved);
+  // How many background (class >= 1) heavy tasks may run at once: max(1, limit - reserved),
+  // or no bound (SIZE_MAX) without a heavy limit.
+  size_t background_heavy_limit() const;
+  // Runs background heavy tasks at OS nice `nice` (1..19; 0: off, the default). Returns false
+  // and leaves it off when this process cannot set a thread's nice value and restore it
+  // (lowering a nice value back needs CAP_SYS_NICE or RLIMIT_NICE, e.g. ulimit -e 20), or on
+  // systems without per-thread nice values (not Linux).
+  bool set_background_nice(int nice);
+  int background_nice() const;
+  // Background heavy tasks running now (for tests and stats).
+  size_t background_heavy_running() const;
 
  private:
   struct Task {
     std::function<void()> run;
     bool heavy = false;
   };
+  size_t BackgroundHeavyLimitLocked() const;
   using TaskMap = std::map<std::tuple<int, double, uint64_t>, Task>;
   void WorkerLoop();
   // The first task a worker may start now (tasks_.end() when only capped heavy ones wait).
@@ -94,6 +117,8 @@ class ThreadPool {
   // (priority class, virtual time, submission number) -> task.
   TaskMap tasks_;
   size_t heavy_limit_ = 0, heavy_running_ = 0;
+  size_t heavy_reserved_ = 0, background_heavy_running_ = 0;
+  int background_nice_ = 0;
   std::map<int, size_t> heavy_queued_;  // priority class -> heavy tasks waiting
   uint64_t next_seq_ = 0;
   double virtual_now_ = 0;

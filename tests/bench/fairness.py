@@ -19,7 +19,12 @@ cold tile cache), the ratio of p99 to the solo p99, the share of its poses answe
 
 usage: fairness.py --bin BIN --build BUILD --source SRC --flight DIR --map MAP [--work DIR]
                    [--duration-s 45] [--warmup 5] [--cases solo,flat1,flat50,unary,idle,solo]
-                   [--json FILE] [--server-arg=--FLAG=VALUE ...]
+                   [--json FILE] [--server-arg=--FLAG=VALUE ...] [--server-bin PATH]
+--server-bin runs another geoloc-server binary (e.g. a copy of the previous build, for a
+before / after comparison on the same machine minutes apart).
+Besides pose latency the honest drone's ack latency (stage 1: validate, persist) and pose - ack
+(stage 2: waiting for its turn, fusion, engines) are reported, and the server's own stage
+timings (GetServerStats: every session's, at the end of the case).
 The flight and map: e.g. the interop fixture (build/tests/interop/data/{flight,map.sqlite},
 made by ctest -R interop/fixture). Timings depend on what else the machine runs.
 """
@@ -59,11 +64,24 @@ def honest_figures(out, warmup):
     rows = list(csv.DictReader(open(os.path.join(out, "keyframes.csv"))))
     rows = [r for r in rows if int(r["seq"]) > warmup]
     lat = [float(r["pose_ms"]) for r in rows if r["pose_ms"] not in ("", "nan")]
+
+    def number(r, key):
+        try:
+            v = float(r[key])
+        except (KeyError, ValueError):
+            return None
+        return v if v >= 0 else None
+    ack = [number(r, "ack_ms") for r in rows]
+    ack = [a for a in ack if a is not None]
+    stage2 = [number(r, "pose_ms") - number(r, "ack_ms") for r in rows
+              if number(r, "pose_ms") is not None and number(r, "ack_ms") is not None]
     degraded = sum(1 for r in rows if "server overloaded" in r.get("pose_reason", ""))
     localized = sum(1 for r in rows if r.get("pose_status") == "LOCALIZED")
     summary = json.load(open(os.path.join(out, "summary.json")))
     return {"n": len(lat), "p50_ms": percentile(lat, 50), "p99_ms": percentile(lat, 99),
             "max_ms": max(lat) if lat else float("nan"), "degraded": degraded,
+            "ack_p50_ms": percentile(ack, 50), "ack_p99_ms": percentile(ack, 99),
+            "after_ack_p50_ms": percentile(stage2, 50), "after_ack_p99_ms": percentile(stage2, 99),
             "localized": localized, "keyframes": len(rows),
             "lost": summary.get("totals", {}).get("keyframes_lost"),
             "accept_ms": summary.get("session_accept_ms", {}).get("p50")}
@@ -152,15 +170,36 @@ class IdleStreams:
         return dict(self.closed)
 
 
+def server_stages(mpb, mpbg, channel):
+    """The server's stage timings (all sessions) and counters, from GetServerStats."""
+    try:
+        st = mpbg.MapServiceStub(channel).GetServerStats(mpb.GetServerStatsRequest(), timeout=10)
+    except Exception as e:  # noqa: BLE001 (a stats failure must not lose the case's figures)
+        return {"error": str(e)}
+    keep = ("queue_wait", "validate", "store", "fusion", "engines", "keyframe_total",
+            "localize_frame")
+    out = {t.stage: {"n": t.count, "p50": round(t.p50_ms), "p99": round(t.p99_ms)}
+           for t in st.stages if t.stage in keep}
+    out["degraded"] = st.keyframes_degraded
+    out["processed"] = st.keyframes_processed
+    return out
+
+
 def run_case(args, case, work, modules):
-    pb, pbg, cpb, flight_dir = modules
+    pb, pbg, cpb, flight_dir, mpb, mpbg = modules
     import grpc
     case_dir = os.path.join(work, case)
     shutil.rmtree(case_dir, ignore_errors=True)
     os.makedirs(case_dir)
     map_path = os.path.join(case_dir, "map.sqlite")
     shutil.copyfile(args.map, map_path)
-    server = hi.Server(args.bin, map_path, case_dir, ["--threads", "2",
+    server_dir = args.bin
+    if args.server_bin:
+        # hi.Server runs BIN/geoloc-server: a folder holding a link to the chosen binary.
+        server_dir = os.path.join(case_dir, "server-bin")
+        os.makedirs(server_dir, exist_ok=True)
+        os.symlink(os.path.abspath(args.server_bin), os.path.join(server_dir, "geoloc-server"))
+    server = hi.Server(server_dir, map_path, case_dir, ["--threads", "2",
                                                       "--admission-max-streams-per-peer", "0"] +
                        list(args.server_arg))
     attack, attack_proc, attacker = None, None, {}
@@ -202,6 +241,7 @@ def run_case(args, case, work, modules):
                         "errors_by_code": s.get("errors_by_code")}
         fig = honest_figures(honest_out, args.warmup)
         fig["server_cpu_percent"] = cpu
+        fig["server_stages"] = server_stages(mpb, mpbg, channel)
         fig["attacker"] = attacker
         channel.close()
         return fig
@@ -225,6 +265,8 @@ def main():
     ap.add_argument("--warmup", type=int, default=5)
     ap.add_argument("--cases", default="solo,flat1,flat50,unary,idle,solo")
     ap.add_argument("--json", default="")
+    ap.add_argument("--server-bin", default="",
+                    help="geoloc-server binary to run instead of BIN/geoloc-server")
     ap.add_argument("--server-arg", action="append", default=[],
                     help="extra geoloc-server flag, repeatable (--server-arg=--threads=4)")
     args = ap.parse_args()
@@ -233,13 +275,15 @@ def main():
         return 77
     hi.python_path(args.build, args.source)
     from geoloc.v1 import localization_pb2 as pb, localization_pb2_grpc as pbg, common_pb2 as cpb
+    from geoloc.v1 import map_pb2 as mpb, map_pb2_grpc as mpbg
     import geoloc_client
     flight_dir = geoloc_client.read_flight_directory(args.flight)
     os.makedirs(args.work, exist_ok=True)
     results = []
     for i, case in enumerate(args.cases.split(",")):
         print("== %s (%s)" % (case, time.strftime("%H:%M:%S")), flush=True)
-        fig = run_case(args, case, os.path.join(args.work, "%d" % i), (pb, pbg, cpb, flight_dir))
+        fig = run_case(args, case, os.path.join(args.work, "%d" % i),
+                       (pb, pbg, cpb, flight_dir, mpb, mpbg))
         fig["case"] = case
         results.append(fig)
         print(json.dumps(fig), flush=True)
@@ -247,12 +291,15 @@ def main():
     solo_p99 = statistics.mean(solos) if solos else float("nan")
     print("\nsolo p99 %.0f ms (mean of %d solo runs: %s)" % (
         solo_p99, len(solos), ", ".join("%.0f" % s for s in solos)))
-    print("| case | honest pose p50 ms | p99 ms | p99 / solo p99 | degraded | LOCALIZED | server CPU % | attackers |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| case | honest pose p50 ms | p99 ms | p99 / solo p99 | ack p50 / p99 ms | "
+          "pose - ack p50 / p99 ms | degraded | LOCALIZED | server CPU % | attackers |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for r in results:
         r["ratio_to_solo"] = r["p99_ms"] / solo_p99 if solo_p99 else float("nan")
-        print("| %s | %.0f | %.0f | %.2f | %d/%d | %d/%d | %.0f | %s |" % (
-            r["case"], r["p50_ms"], r["p99_ms"], r["ratio_to_solo"], r["degraded"], r["keyframes"],
+        print("| %s | %.0f | %.0f | %.2f | %.0f / %.0f | %.0f / %.0f | %d/%d | %d/%d | %.0f | %s |" % (
+            r["case"], r["p50_ms"], r["p99_ms"], r["ratio_to_solo"], r["ack_p50_ms"],
+            r["ack_p99_ms"], r["after_ack_p50_ms"], r["after_ack_p99_ms"], r["degraded"],
+            r["keyframes"],
             r["localized"], r["keyframes"], r["server_cpu_percent"],
             json.dumps(r["attacker"]).replace("|", "/") if r["attacker"] else "-"))
     if args.json:
