@@ -59,6 +59,10 @@ admission:
   ingest_threads: 2
   # Workers beyond worker_threads for turns without engines (fusion-only answers, map calls); engine turns run on at most worker_threads workers at once
   answer_threads: 1
+  # Engine lanes kept for real-time keyframes: class-1 engine turns (replays faster than real time, LocalizeFrame) run on at most max(1, worker_threads - this)
+  reserved_engine_lanes: 1
+  # OS nice value of a worker while it runs a class-1 engine turn (Linux, per thread; needs CAP_SYS_NICE or RLIMIT_NICE to restore it); 0 = off
+  background_nice: 10
   # A resume token expires this long after its session's last keyframe, seconds
   resume_ttl_s: 86400
   # HTTP/2 streams per client connection (SETTINGS_MAX_CONCURRENT_STREAMS)
@@ -399,6 +403,23 @@ marker:
     min_baseline_deg: 2
     # Floor of the camera position sigma per axis used for unknown markers
     camera_sigma_floor_m: 0.05
+
+objects:
+  rays:
+    # Geolocate the client's detection tracks in keyframes without an ortho registration by the convergence of their box-centre rays from the session's answered poses -> ObjectUpdates
+    enabled: true
+    # Keyframes that must see a track before it is geolocated
+    min_keyframes: 3
+    # Refuse a track whose inlier rays span less than this angle
+    min_baseline_deg: 3
+    # Floor of the camera position sigma per axis in a track's covariance
+    camera_sigma_floor_m: 0.05
+    # Floor of the camera rotation sigma per axis in a track's covariance
+    rotation_sigma_floor_deg: 0.05
+    # A track is answered again when it moves beyond its sigma, its sigma falls below this fraction of the last one answered ...
+    update_sigma_ratio: 0.8
+    # ... or it rests on this many times the keyframes of the last one answered
+    update_keyframe_ratio: 2
 
 streetview:
   # Place recognition against the map's street views (seed 000) -> rotation + ray fixes; loads every street view's features at start

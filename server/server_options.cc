@@ -304,6 +304,12 @@ std::vector<ServerOption> BuildOptionList() {
   GEOLOC_OPTION(r, admission.answer_threads,
                 "Workers beyond worker_threads for turns without engines (fusion-only answers, "
                 "map calls); engine turns run on at most worker_threads workers at once");
+  GEOLOC_OPTION(r, admission.reserved_engine_lanes,
+                "Engine lanes kept for real-time keyframes: class-1 engine turns (replays faster "
+                "than real time, LocalizeFrame) run on at most max(1, worker_threads - this)");
+  GEOLOC_OPTION(r, admission.background_nice,
+                "OS nice value of a worker while it runs a class-1 engine turn (Linux, per "
+                "thread; needs CAP_SYS_NICE or RLIMIT_NICE to restore it); 0 = off");
   GEOLOC_OPTION(r, admission.resume_ttl_s,
                 "A resume token expires this long after its session's last keyframe, seconds");
   GEOLOC_OPTION(r, admission.max_concurrent_streams,
@@ -548,6 +554,36 @@ std::vector<ServerOption> BuildOptionList() {
   r.Add("marker.session.camera_sigma_floor_m",
         [](ServerOptions& o) -> auto& { return o.marker_session.camera_sigma_floor_m; },
         "Floor of the camera position sigma per axis used for unknown markers");
+  r.Group("Client tracks by ray convergence (engine/localization/markers/track_rays.h)");
+  r.Add("objects.rays.enabled",
+        [](ServerOptions& o) -> auto& { return o.marker_session.client_tracks.enabled; },
+        "Geolocate the client's detection tracks in keyframes without an ortho registration by "
+        "the convergence of their box-centre rays from the session's answered poses -> "
+        "ObjectUpdates",
+        "--objects-rays-enabled,!--no-objects-rays");
+  r.Add("objects.rays.min_keyframes",
+        [](ServerOptions& o) -> auto& { return o.marker_session.client_tracks.min_keyframes; },
+        "Keyframes that must see a track before it is geolocated");
+  r.Add("objects.rays.min_baseline_deg",
+        [](ServerOptions& o) -> auto& {
+          return o.marker_session.client_tracks.rays.min_baseline_angle_deg;
+        },
+        "Refuse a track whose inlier rays span less than this angle");
+  r.Add("objects.rays.camera_sigma_floor_m",
+        [](ServerOptions& o) -> auto& { return o.marker_session.client_tracks.camera_sigma_floor_m; },
+        "Floor of the camera position sigma per axis in a track's covariance");
+  r.Add("objects.rays.rotation_sigma_floor_deg",
+        [](ServerOptions& o) -> auto& {
+          return o.marker_session.client_tracks.rotation_sigma_floor_deg;
+        },
+        "Floor of the camera rotation sigma per axis in a track's covariance");
+  r.Add("objects.rays.update_sigma_ratio",
+        [](ServerOptions& o) -> auto& { return o.marker_session.client_tracks.update_sigma_ratio; },
+        "A track is answered again when it moves beyond its sigma, its sigma falls below this "
+        "fraction of the last one answered ...");
+  r.Add("objects.rays.update_keyframe_ratio",
+        [](ServerOptions& o) -> auto& { return o.marker_session.client_tracks.update_keyframe_ratio; },
+        "... or it rests on this many times the keyframes of the last one answered");
   r.Group("Street views (engine/localization/streetview/streetview_engine.h)");
   r.Add("streetview.enabled", [](ServerOptions& o) -> auto& { return o.enable_streetview; },
         "Place recognition against the map's street views (seed 000) -> rotation + ray fixes; "
@@ -655,6 +691,9 @@ absl::Status ServerOptions::Validate() const {
   }
   if (absl::Status s = marker.Validate(); !s.ok()) {
     return absl::InvalidArgumentError(absl::StrCat("marker: ", s.message()));
+  }
+  if (absl::Status s = marker_session.client_tracks.Validate(); !s.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("objects.rays: ", s.message()));
   }
   if (absl::Status s = marker_session.Validate(); !s.ok()) {
     return absl::InvalidArgumentError(absl::StrCat("marker.session: ", s.message()));

@@ -282,6 +282,7 @@ void SessionFusion::SolveWindow(int min_first) {
   WriteBack(input, graph, graph.Marginals(), false);
 }
 
+
 absl::StatusOr<FusedPose> SessionFusion::AddKeyframe(const KeyframeInput& keyframe) {
   if (options_.method == FusionMethod::kPoseGraph) {
     // A scheduled full solution due now that nobody solved yet (Optimize() late or never

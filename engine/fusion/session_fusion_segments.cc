@@ -18,6 +18,8 @@ constexpr double kRadToDeg = 180.0 / M_PI;
 constexpr int kMaxGravitySamples = 100;
 constexpr int kMaxBootstrapSolveNodes = 400;
 constexpr size_t kMaxInitCorrespondences = 200;
+// Keyframes searched back for a GNSS position while a new VO segment is not aligned.
+constexpr int kBridgeGnssLookback = 50;
 
 double MaxSigma(const Eigen::Matrix3d& covariance) {
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(covariance);
@@ -276,6 +278,30 @@ FusedPose SessionFusion::MakePose(int k, bool live) const {
     p.heading_sigma_deg = options_.bridge_rotation_sigma_deg;
     p.reason = absl::StrCat("VO reset: new segment not aligned yet (", segment.reason,
                             "); position held at the last aligned keyframe");
+    // A GNSS position in the new segment, at or shortly before this keyframe, is closer than
+    // the held one (the new VO has no scale yet, so it cannot carry either): answer the newest
+    // one when its covariance, grown at the bridge speed since, is the smaller.
+    if (options_.use_gnss) {
+      const int oldest = std::max(segment.first, k - kBridgeGnssLookback);
+      for (int j = k; j >= oldest; --j) {
+        const std::optional<GnssObservation>& g = keyframes_[j].input.gnss;
+        if (!g) continue;
+        const double since = options_.bridge_max_speed_mps *
+                             (r.input.timestamp_s - keyframes_[j].input.timestamp_s);
+        Eigen::Matrix3d c = Eigen::Vector3d(g->horizontal_sigma_m * g->horizontal_sigma_m,
+                                            g->horizontal_sigma_m * g->horizontal_sigma_m,
+                                            g->vertical_sigma_m * g->vertical_sigma_m)
+                                .asDiagonal();
+        c += since * since * Eigen::Matrix3d::Identity();
+        if (c.trace() < p.position_covariance.trace()) {
+          p.enu_from_cam.translation = g->position_in_enu;
+          p.position_covariance = c;
+          p.reason = absl::StrCat("VO reset: new segment not aligned yet (", segment.reason,
+                                  "); position from the GNSS of keyframe ", keyframes_[j].input.seq);
+        }
+        break;
+      }
+    }
     return p;
   }
   p.state = PoseState::kNotInitialized;

@@ -5,7 +5,10 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Eigenvalues>
+#include <algorithm>
 #include <atomic>
+#include <cmath>
 #include <cstdio>
 #include <random>
 #include <string>
@@ -330,6 +333,149 @@ TEST(SessionFusion, RefreshPoseIncludesTheKeyframesOwnFix) {
   EXPECT_LT(fresh_m, 0.5 * stale_m) << "stale " << stale_m << " m";
   EXPECT_EQ(fresh.state, PoseState::kLocalized);
   EXPECT_EQ(fusion.RefreshPose(last_seq + 1000).status().code(), absl::StatusCode::kNotFound);
+}
+
+// After a VO reset the new segment has no scale until three fixes align it; meanwhile the live
+// answer is the newest GNSS position of the new segment (its sigma grown at the bridge speed),
+// not the position held at the last aligned keyframe, which the aircraft leaves at 5 m/s.
+TEST(SessionFusion, VoResetBridgesOnTheNewSegmentsGnss) {
+  StreetFlightOptions o;
+  o.length_m = 700;
+  o.keyframe_interval_s = 1;
+  o.vo.reset_keyframes = {70};
+  o.fixes.fraction = 0;
+  o.fixes.tilt_sigma_deg = 0;
+  o.gnss.every_n = 1;
+  const SyntheticFlight f = fusion_testing::MakeStreetFlight(o);
+  const RunResult r = RunFlight(f, FusionOptions());
+  int bridged = 0;
+  double sum = 0, held_sum = 0;
+  for (int k = 70; k < static_cast<int>(f.keyframes.size()); ++k) {
+    const FusedPose& p = r.live[k];
+    if (p.reason.find("VO reset") == std::string::npos) break;  // the new segment is aligned
+    ASSERT_EQ(p.state, PoseState::kPredicted) << k;
+    ++bridged;
+    const Eigen::Vector3d e = p.enu_from_cam.translation - f.enu_from_cam[k].translation;
+    sum += e.squaredNorm();
+    held_sum += (f.enu_from_cam[69].translation - f.enu_from_cam[k].translation).squaredNorm();
+    // Inside the answer's own 99.9 % ellipsoid (chi2_3 16.27).
+    EXPECT_LE(e.dot(p.position_covariance.ldlt().solve(e)), 16.27) << k;
+    EXPECT_NE(p.reason.find("GNSS of keyframe"), std::string::npos) << p.reason;
+  }
+  const double rmse = std::sqrt(sum / std::max(1, bridged));
+  std::printf("bridged %d keyframes after the reset: RMSE %.2f m (holding the last aligned "
+              "position: %.2f m)\n",
+              bridged, rmse, std::sqrt(held_sum / std::max(1, bridged)));
+  EXPECT_GE(bridged, 2);
+  // GNSS noise: 2 m horizontal, 3 m vertical per axis (4.1 m 3D RMS); 1.3x.
+  EXPECT_LT(rmse, 1.3 * std::sqrt(2 * 2 * 2 + 3 * 3));
+}
+
+// Issue 10 item 0: the server answers each keyframe with RefreshPose (the live pose) and sends
+// every pose Optimize() returns as a TrajectoryUpdate; the client's final poses are the live ones
+// overwritten by those corrections. Keyframes answered NOT_INITIALIZED before fusion initialised
+// (the first fixes, a straight start without gravity) must get a corrected pose through that
+// path alone, near the truth.
+struct ClientView {
+  std::vector<FusedPose> live, final;  // final: live overwritten by Optimize()'s corrections
+  std::vector<FusedPose> all;          // fusion's AllPoses() at the end
+  int corrections = 0, optimize_calls = 0;  // poses in TrajectoryUpdates, Optimize() calls
+};
+
+ClientView FlyAsTheServer(const SyntheticFlight& f) {
+  SessionFusion fusion{FusionOptions()};
+  ClientView v;
+  const int n = static_cast<int>(f.keyframes.size());
+  auto apply = [&](const std::vector<FusedPose>& corrections) {
+    ++v.optimize_calls;
+    v.corrections += static_cast<int>(corrections.size());
+    for (const FusedPose& p : corrections) {
+      const int k = static_cast<int>(p.seq - f.keyframes[0].seq);
+      if (k >= 0 && k < static_cast<int>(v.final.size())) v.final[k] = p;
+    }
+  };
+  size_t next_fix = 0;
+  for (int k = 0; k < n; ++k) {
+    EXPECT_TRUE(fusion.AddKeyframe(f.keyframes[k]).ok());
+    while (next_fix < f.fixes.size() && f.fixes[next_fix].deliver_after <= k) {
+      EXPECT_TRUE(fusion.AddFix(f.fixes[next_fix++].fix).ok());
+    }
+    absl::StatusOr<FusedPose> live = fusion.RefreshPose(f.keyframes[k].seq);
+    EXPECT_TRUE(live.ok());
+    v.live.push_back(live.ok() ? *live : FusedPose());
+    v.final.push_back(v.live.back());
+    if (fusion.NeedsOptimize()) apply(fusion.Optimize());  // the reactor's background solve
+  }
+  apply(fusion.Optimize());  // SessionEnd
+  v.all = fusion.AllPoses();
+  return v;
+}
+
+void ExpectEarlyKeyframesCorrected(const std::string& name, const SyntheticFlight& f) {
+  const ClientView v = FlyAsTheServer(f);
+  const int n = static_cast<int>(f.keyframes.size());
+  int early = 0, final_posed = 0, stale = 0;
+  double early_max_m = 0, sum = 0, stale_max_m = 0;
+  const ErrorStats all = ComputeErrors(f, v.final);
+  for (int k = 0; k < n; ++k) {
+    final_posed += v.final[k].state != PoseState::kNotInitialized;
+    // How far what the client holds is from fusion's own final estimate (printed, not asserted:
+    // Optimize() compares with the estimate of the moment a keyframe was marked, and the live
+    // tail after the newest full solution is not re-reported).
+    if (v.final[k].state != PoseState::kNotInitialized) {
+      const double d =
+          (v.final[k].enu_from_cam.translation - v.all[k].enu_from_cam.translation).norm();
+      if (d > FusionOptions().changed_pose_threshold_m) ++stale;
+      stale_max_m = std::max(stale_max_m, d);
+    }
+    if (v.live[k].state != PoseState::kNotInitialized) continue;
+    ++early;
+    ASSERT_NE(v.final[k].state, PoseState::kNotInitialized)
+        << name << ": keyframe " << k << " answered NOT_INITIALIZED never got a correction";
+    const double e = fusion_testing::PositionError(f, v.final[k], k);
+    early_max_m = std::max(early_max_m, e);
+    sum += e * e;
+    // Within the pose's own 99.9 % bound (3.7 sigma of its largest axis) of the truth.
+    const double sigma = std::sqrt(Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(v.final[k].position_covariance).eigenvalues().maxCoeff());
+    EXPECT_LT(e, 3.7 * sigma) << name << " keyframe " << k;
+  }
+  const double early_rmse = early > 0 ? std::sqrt(sum / early) : 0;
+  std::printf("%s: %d keyframes, %d answered NOT_INITIALIZED live, final posed %d (%.1f %%); "
+              "early keyframes corrected RMSE %.2f m, max %.2f m; whole flight final RMSE %.2f m "
+              "(live %.2f m); %d corrected poses in %d Optimize() calls; client vs AllPoses(): %d "
+              "keyframes over the report threshold, max %.2f m\n",
+              name.c_str(), n, early, final_posed, 100.0 * final_posed / n, early_rmse, early_max_m,
+              all.rmse_m, ComputeErrors(f, v.live).rmse_m, v.corrections, v.optimize_calls, stale,
+              stale_max_m);
+  EXPECT_GT(early, 0) << name;  // the flight does start uninitialised
+  EXPECT_GE(final_posed, n * 98 / 100) << name;
+  // The early keyframes, at the open end of the trajectory, are nearly as good as the rest of
+  // the flight: measured 0.71x / 1.08x / 1.53x its final RMSE in the three flights below.
+  EXPECT_LT(early_rmse, 2.0 * all.rmse_m) << name;
+}
+
+TEST(SessionFusion, KeyframesAnsweredBeforeInitializationGetCorrected) {
+  // GNSS every third keyframe (2 m / 3 m), no registration fixes: the first keyframes wait for
+  // three GNSS fixes.
+  StreetFlightOptions o;
+  o.length_m = 800;
+  o.fixes.fraction = 0;
+  o.fixes.tilt_sigma_deg = 0;
+  o.gnss.every_n = 3;
+  ExpectEarlyKeyframesCorrected("street, GNSS only", fusion_testing::MakeStreetFlight(o));
+  // A 400 m straight start without gravity: the first street's fixes are collinear.
+  o.length_m = 900;
+  o.first_straight_m = 400;
+  o.wobble_deg = 0;
+  ExpectEarlyKeyframesCorrected("400 m straight start, GNSS only",
+                                fusion_testing::MakeStreetFlight(o));
+  // The same with late registration fixes (30 %, 2 keyframes late) instead of GNSS.
+  StreetFlightOptions r;
+  r.length_m = 800;
+  r.fixes.rotation_sigma_deg = 0;
+  r.fixes.tilt_sigma_deg = 0;
+  ExpectEarlyKeyframesCorrected("street, late fixes without orientation",
+                                fusion_testing::MakeStreetFlight(r));
 }
 
 }  // namespace

@@ -57,6 +57,15 @@ geoloc_add_test(NAME integration/marker_session_flight SRCS marker_session_fligh
 if(TARGET test_integration_marker_session_flight)  # absent with GEOLOC_BUILD_TESTS=OFF
   add_dependencies(test_integration_marker_session_flight ${integration_bins})
 endif()
+# Issue 13 item 4: the client's detection tracks geolocated by ray convergence through the
+# fused poses of a marker walk (no ortho tiles in the map).
+geoloc_add_test(NAME integration/track_rays_flight SRCS track_rays_flight_test.cc
+  LINK_LIBS geoloc::integration_testing geoloc::markers geoloc::marker_scene geoloc::geo opencv_imgcodecs
+    opencv_calib3d
+  LABELS integration process)
+if(TARGET test_integration_track_rays_flight)  # absent with GEOLOC_BUILD_TESTS=OFF
+  add_dependencies(test_integration_track_rays_flight ${integration_bins})
+endif()
 geoloc_add_test(NAME integration/altitude_fusion SRCS altitude_fusion_test.cc
   LINK_LIBS geoloc::integration_testing geoloc::testing geoloc::db geoloc::geo
   LABELS integration process)
@@ -71,4 +80,12 @@ geoloc_add_test(NAME integration/resume_fusion SRCS resume_fusion_test.cc
   LABELS integration process)
 if(TARGET test_integration_resume_fusion)  # absent with GEOLOC_BUILD_TESTS=OFF
   add_dependencies(test_integration_resume_fusion geoloc-server geoloc-map)
+endif()
+# Issue 10 item 6: the client's CurrentPose at 30 Hz between 1 Hz answers, against the
+# simulator's ground truth, through the real server on loopback.
+geoloc_add_test(NAME integration/current_pose SRCS current_pose_test.cc
+  LINK_LIBS geoloc::integration_testing geoloc::client geoloc::testing geoloc::geo
+  LABELS integration process)
+if(TARGET test_integration_current_pose)  # absent with GEOLOC_BUILD_TESTS=OFF
+  add_dependencies(test_integration_current_pose geoloc-server geoloc-map)
 endif()
