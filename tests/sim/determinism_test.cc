@@ -71,5 +71,35 @@ TEST(DeterminismTest, SameSeedSameBytes) {
   fs::remove_all(base);
 }
 
+// Street views render in parallel over views: 1 thread and 3 threads must write the same bytes
+// (images and streetview.csv).
+TEST(DeterminismTest, StreetViewsIndependentOfThreadCount) {
+  const fs::path base = fs::path(::testing::TempDir()) / "geoloc_sim_sv_threads";
+  fs::remove_all(base);
+  WorldOptions wo;
+  wo.size_m = 150;
+  wo.gsd_m = 0.5;
+  wo.streetview_spacing_m = 45;
+  const World world = GenerateWorld(wo).value();
+  for (int threads : {1, 3}) {
+    WorldWriteOptions write;
+    write.streetview_width = 160;
+    write.streetview_height = 120;
+    write.threads = threads;
+    write.progress = false;
+    ASSERT_TRUE(WriteWorld(world, (base / std::to_string(threads)).string(), write).ok());
+  }
+  const auto one = ReadTree(base / "1"), three = ReadTree(base / "3");
+  ASSERT_EQ(one.size(), three.size());
+  int views = 0;
+  for (const auto& [name, bytes] : one) {
+    views += name.rfind("streetview/", 0) == 0;
+    ASSERT_TRUE(three.count(name)) << name;
+    EXPECT_TRUE(bytes == three.at(name)) << name << " differs between 1 and 3 threads";
+  }
+  EXPECT_GE(views, 4);
+  fs::remove_all(base);
+}
+
 }  // namespace
 }  // namespace geoloc::sim

@@ -347,34 +347,205 @@ cv::Vec3f ShadeGround(const World& w, double east, double north, const GroundSty
   return out;
 }
 
-cv::Vec3f ShadeFacade(const World& w, const Building& b, double u, double z, int face) {
-  const uint64_t seed = w.options.seed * 7919 + 2 + 31 * b.id + face;
-  const double floor_h = 3.2;
-  const double top = b.height_m;
-  cv::Vec3f wall = b.wall_bgr * static_cast<float>(0.88 + 0.2 * Fbm(u, z, 0.7, 2, seed));
-  if (z > top - 0.6) return wall * 0.8f;
-  if (z < 0.25) return cv::Vec3f(90, 95, 100);
-  if (b.shops && z < floor_h) {
-    if (z > 2.65 && z < 3.05) {
-      const int64_t k = static_cast<int64_t>(std::floor(u / 5.0));
-      const double h = Hash2(k, b.id, seed + 3);
-      static const cv::Vec3f signs[] = {{40, 40, 200}, {200, 120, 30}, {40, 180, 220}, {60, 160, 60}, {230, 230, 230}};
-      return signs[static_cast<int>(h * 5)];
-    }
-    if (z > 0.3 && z < 2.55 && Frac(u, 5.0) > 0.1) {
-      return cv::Vec3f(75, 65, 55) * static_cast<float>(0.8 + 0.5 * ValueNoise(u * 0.7, z * 2, seed + 4));
-    }
-    return wall * 0.75f;
+namespace {
+
+// A saturated-ish colour from three hashes (signs, posters, murals, curtains).
+cv::Vec3f HashColour(uint64_t seed, int64_t a, int64_t b) {
+  const double h1 = Hash2(a, b, seed + 11), h2 = Hash2(a, b, seed + 12), h3 = Hash2(a, b, seed + 13);
+  // One channel strong, one weak: colours a sign painter would use, not greys.
+  const int strong = static_cast<int>(h1 * 3), weak = (strong + 1 + static_cast<int>(h2 * 2)) % 3;
+  cv::Vec3f c;
+  for (int k = 0; k < 3; ++k) c[k] = static_cast<float>(90 + 100 * h3);
+  c[strong] = static_cast<float>(200 + 50 * h2);
+  c[weak] = static_cast<float>(20 + 60 * h1);
+  return c;
+}
+
+// Block letters: a glyph is a 3 x 5 bit pattern drawn from the hash of its index.
+bool GlyphBit(uint64_t seed, int64_t glyph, double fx, double fy) {
+  const int col = std::clamp(static_cast<int>(fx * 3), 0, 2), row = std::clamp(static_cast<int>(fy * 5), 0, 4);
+  return Hash2(glyph * 5 + row, col, seed + 17) < 0.55;
+}
+
+}  // namespace
+
+FacadeStyle MakeFacadeStyle(const World& w, const Building& b, int face) {
+  FacadeStyle s;
+  s.seed = Mix64(w.options.seed * 7919 + 2 + 31 * static_cast<uint64_t>(b.id) + face);
+  Rng rng(s.seed);
+  s.length_m = face < 2 ? b.max_city.y() - b.min_city.y() : b.max_city.x() - b.min_city.x();
+  s.height_m = b.height_m;
+  const float tint = static_cast<float>(rng.Uniform(0.85, 1.12));
+  s.wall = b.wall_bgr * tint;
+  static const cv::Vec3f kFrames[] = {{225, 228, 230}, {50, 50, 55}, {40, 70, 110},
+                                      {60, 110, 60},  {50, 50, 150}, {170, 175, 180}};
+  static const cv::Vec3f kGlass[] = {{120, 95, 70}, {95, 100, 80}, {70, 80, 90}, {135, 120, 95}, {55, 55, 60}};
+  static const cv::Vec3f kShutters[] = {{60, 120, 70}, {50, 60, 140}, {150, 150, 150}, {40, 90, 150},
+                                        {120, 80, 50}, {200, 205, 210}};
+  s.frame = kFrames[rng.Int(0, 5)];
+  s.glass = kGlass[rng.Int(0, 4)];
+  s.shutter = kShutters[rng.Int(0, 5)];
+  s.accent = rng.Bernoulli(0.5) ? s.wall * 0.7f : HashColour(s.seed, 1, 2) * 0.8f;
+  s.trim = rng.Bernoulli(0.5) ? cv::Vec3f(215, 218, 220) : s.wall * 0.65f;
+  s.finish = rng.Int(0, 3);
+  s.floor_h = rng.Uniform(2.8, 3.8);
+  s.ground_h = s.floor_h + rng.Uniform(0.0, 1.2);
+  s.bay_w = rng.Uniform(1.8, 4.2);
+  s.bay_offset = rng.Uniform(0, s.bay_w);
+  s.win_w = rng.Uniform(0.35, 0.7);
+  s.win_h = rng.Uniform(0.38, 0.62);
+  s.win_z0 = rng.Uniform(0.18, 0.92 - s.win_h);
+  s.blank_bays = rng.Bernoulli(0.4) ? rng.Uniform(0.1, 0.35) : 0.0;
+  s.shutter_p = rng.Bernoulli(0.45) ? rng.Uniform(0.1, 0.6) : 0.0;
+  s.curtain_p = rng.Uniform(0.05, 0.4);
+  s.balcony_p = rng.Bernoulli(0.35) ? rng.Uniform(0.2, 0.8) : 0.0;
+  s.shops = b.shops && rng.Bernoulli(0.85);
+  s.shop_w = rng.Uniform(4.0, 8.0);
+  s.door_w = rng.Uniform(1.0, 1.8);
+  s.door_u = rng.Uniform(0.15, 0.85) * s.length_m;
+  s.mural = s.length_m > 8 && s.height_m > 7 && rng.Bernoulli(0.45);
+  if (s.mural) {
+    const double mw = std::min(s.length_m * 0.8, rng.Uniform(4, 11));
+    s.mural_u0 = rng.Uniform(0.05 * s.length_m, s.length_m - mw - 0.05 * s.length_m + 1e-9);
+    s.mural_u1 = s.mural_u0 + mw;
+    s.mural_z0 = s.ground_h + rng.Uniform(0.2, 1.5);
+    s.mural_z1 = std::min(s.height_m - 1.0, s.mural_z0 + rng.Uniform(3, 9));
+    s.mural_freq = rng.Uniform(0.25, 0.6);
+    for (int k = 0; k < 4; ++k) s.mural_colours[k] = HashColour(s.seed, 40 + k, 3);
   }
-  const double fu = Frac(u, 2.6), fz = Frac(z, floor_h);
-  if (fu > 0.22 && fu < 0.78 && fz > 0.28 && fz < 0.76) {
-    const int64_t wi = static_cast<int64_t>(std::floor(u / 2.6)), wz = static_cast<int64_t>(std::floor(z / floor_h));
-    const double lit = Hash2(wi, wz, seed + 5);
-    const double grad = 0.8 + 0.3 * (fz - 0.28);
-    return cv::Vec3f(95 + 60 * lit, 80 + 40 * lit, 60 + 20 * lit) * static_cast<float>(grad);
+  s.posters = s.length_m > 6 ? rng.Int(0, 2) : 0;
+  for (int k = 0; k < s.posters; ++k) {
+    s.poster_u[k] = rng.Uniform(0.1, 0.9) * (s.length_m - 1.4);
+    s.poster_colours[k][0] = HashColour(s.seed, 60 + k, 4);
+    s.poster_colours[k][1] = HashColour(s.seed, 70 + k, 5) * 0.5f;
   }
-  if (fu > 0.18 && fu < 0.82 && fz > 0.24 && fz < 0.80) return cv::Vec3f(200, 205, 210);  // frame
+  return s;
+}
+
+cv::Vec3f ShadeFacade(const FacadeStyle& s, double u, double z) {
+  const uint64_t seed = s.seed;
+  const double grime = Fbm(u, z, 0.35, 3, seed + 1);
+  const float weather = static_cast<float>(0.8 + 0.32 * grime);
+  if (z > s.height_m - 0.6) {  // cornice with a dentil row
+    const bool dentil = z < s.height_m - 0.45 && Frac(u, 0.5) < 0.5;
+    return s.trim * (dentil ? 0.75f : 1.0f) * weather;
+  }
+  if (z < 0.25) return cv::Vec3f(90, 95, 100) * weather;
+  // A mural: an fBm picture quantised to four colours, unique to the wall.
+  if (s.mural && u > s.mural_u0 && u < s.mural_u1 && z > s.mural_z0 && z < s.mural_z1) {
+    const double n = Fbm(u - s.mural_u0, z, s.mural_freq, 3, seed + 77);
+    const double m = ValueNoise(u * 0.9, z * 0.9, seed + 78);
+    const int k = std::clamp(static_cast<int>((n - 0.25) * 8), 0, 3) ^ (m > 0.7 ? 1 : 0);
+    return s.mural_colours[k];
+  }
+  // Posters at eye level: a two-colour picture and a line of lettering.
+  for (int k = 0; k < s.posters; ++k) {
+    const double pu = u - s.poster_u[k], pz = z - 0.7;
+    if (pu > 0 && pu < 1.4 && pz > 0 && pz < 2.0) {
+      if (pu < 0.05 || pu > 1.35 || pz < 0.05 || pz > 1.95) return cv::Vec3f(30, 30, 30);
+      if (pz > 1.5 && pz < 1.85) {
+        const double gx = (pu - 0.1) / 0.3;
+        if (gx > 0 && gx < 4 && Frac(gx, 1.0) < 0.8 &&
+            GlyphBit(seed + k, static_cast<int64_t>(gx), Frac(gx, 1.0) / 0.8, (1.85 - pz) / 0.35))
+          return s.poster_colours[k][1];
+        return cv::Vec3f(235, 235, 235);
+      }
+      const double n = Fbm(pu, pz, 1.6, 2, seed + 90 + k);
+      return n > 0.5 ? s.poster_colours[k][0] : s.poster_colours[k][1];
+    }
+  }
+  if (z < s.ground_h) {  // ground floor
+    if (s.shops) {
+      const double su = u / s.shop_w;
+      const int64_t shop = static_cast<int64_t>(std::floor(su));
+      const double fu = su - std::floor(su);
+      const double h = Hash2(shop, 7, seed + 3);
+      const double sign_z0 = s.ground_h - 0.85, sign_z1 = s.ground_h - 0.2;
+      if (z > sign_z0 && z < sign_z1 && fu > 0.06 && fu < 0.94) {
+        const cv::Vec3f bg = HashColour(seed, shop, 8);
+        const cv::Vec3f fg = Hash2(shop, 9, seed) < 0.5 ? cv::Vec3f(240, 240, 240) : cv::Vec3f(25, 25, 30);
+        // Lettering: glyphs 0.42 m wide with gaps, over a hashed part of the sign.
+        const double text_u0 = 0.12 + 0.2 * h, text_u1 = 0.88 - 0.2 * Hash2(shop, 10, seed);
+        const double pos = (fu - text_u0) * s.shop_w / 0.42;
+        const double gz = (z - sign_z0 - 0.12) / (sign_z1 - sign_z0 - 0.24);
+        if (fu > text_u0 && fu < text_u1 && gz > 0 && gz < 1 && Frac(pos, 1.0) < 0.75 &&
+            GlyphBit(seed + 1000 * shop, static_cast<int64_t>(std::floor(pos)), Frac(pos, 1.0) / 0.75, 1 - gz))
+          return fg;
+        return bg;
+      }
+      const double door0 = 0.1 + 0.6 * Hash2(shop, 11, seed), door1 = door0 + 1.1 / s.shop_w;
+      if (z > 0.3 && z < sign_z0 - 0.15 && fu > 0.06 && fu < 0.94) {
+        if (fu > door0 && fu < door1 && z < 2.4) {
+          return Frac(fu - door0, (door1 - door0) / 2) < 0.1 ? s.frame : cv::Vec3f(45, 40, 38);
+        }
+        // Shop window: goods behind the glass, coloured by shop.
+        const double g = ValueNoise(u * 2.2, z * 2.2, seed + 4 + shop);
+        const cv::Vec3f goods = HashColour(seed, shop, 12) * 0.55f;
+        return Mix(cv::Vec3f(70, 62, 55), goods, g > 0.55 ? 1.0 : 0.2) * static_cast<float>(0.85 + 0.3 * grime);
+      }
+      return s.accent * weather;
+    }
+    if (std::abs(u - s.door_u) < 0.5 * s.door_w + 0.15 && z < 2.45) {
+      if (std::abs(u - s.door_u) > 0.5 * s.door_w || z > 2.3) return s.trim;
+      const bool panel = Frac(z, 0.55) < 0.12 || std::abs(u - s.door_u) < 0.04;
+      return panel ? s.shutter * 0.6f : s.shutter * 0.85f;
+    }
+  }
+  // Window grid: ground floor (when not shops) and upper floors.
+  const bool ground = z < s.ground_h;
+  const double fz = ground ? z / s.ground_h : Frac(z - s.ground_h, s.floor_h);
+  const int64_t level = ground ? 0 : 1 + static_cast<int64_t>(std::floor((z - s.ground_h) / s.floor_h));
+  const double bu = (u + s.bay_offset) / s.bay_w;
+  const int64_t bay = static_cast<int64_t>(std::floor(bu));
+  const double fu = bu - std::floor(bu);
+  cv::Vec3f wall = s.wall;
+  switch (s.finish) {
+    case 1: {  // brick: 0.3 m courses, staggered, each brick its own shade
+      const int64_t course = static_cast<int64_t>(std::floor(z / 0.3));
+      const double bx = (u + (course % 2) * 0.35) / 0.7;
+      if (Frac(z, 0.3) < 0.12 || Frac(bx, 1.0) < 0.06) wall = cv::Vec3f(175, 180, 185);
+      else wall *= static_cast<float>(0.85 + 0.3 * Hash2(static_cast<int64_t>(std::floor(bx)), course, seed + 6));
+      break;
+    }
+    case 2:
+      if (!ground && fz < 0.1) wall = s.accent;
+      break;
+    case 3:
+      if (fu < 0.07 || fu > 0.93) wall = s.accent;
+      break;
+    default: break;
+  }
+  wall *= weather;
+  if (Hash2(bay, 0, seed + 7) < s.blank_bays) return wall;
+  const double w0 = 0.5 - 0.5 * s.win_w, w1 = 0.5 + 0.5 * s.win_w;
+  const double z0 = s.win_z0, z1 = s.win_z0 + s.win_h;
+  const double state = Hash2(bay, level, seed + 5);
+  // Balcony: a railing in front of the lower part of the window, wider than it.
+  if (!ground && Hash2(bay, level, seed + 8) < s.balcony_p && fu > w0 - 0.12 && fu < w1 + 0.12 &&
+      fz > z0 - 0.08 && fz < z0 + 0.3) {
+    return (Frac(u, 0.15) < 0.35 || fz > z0 + 0.26) ? s.frame * 0.6f : wall * 0.6f;
+  }
+  if (fu > w0 && fu < w1 && fz > z0 && fz < z1) {
+    const double wu = (fu - w0) / (w1 - w0), wz = (fz - z0) / (z1 - z0);
+    if (std::abs(wu - 0.5) < 0.03 || (s.finish != 3 && std::abs(wz - 0.62) < 0.03)) return s.frame;  // muntins
+    if (state < s.shutter_p) return s.shutter * static_cast<float>(Frac(z, 0.09) < 0.3 ? 0.8 : 1.0);
+    if (state < s.shutter_p + s.curtain_p) {
+      const cv::Vec3f c = HashColour(seed, bay, level) * 0.75f;
+      const double half_drawn = Hash2(bay, level, seed + 9);
+      if (wz > half_drawn) return c * static_cast<float>(0.85 + 0.15 * std::sin(wu * 40));
+    }
+    const double lit = Hash2(bay, level, seed + 10);
+    const float grad = static_cast<float>(0.75 + 0.45 * wz);
+    return (s.glass * static_cast<float>(0.75 + 0.5 * lit)) * grad;
+  }
+  const double m = 0.06;
+  if (fu > w0 - m && fu < w1 + m && fz > z0 - m && fz < z1 + m) return s.frame;
+  if (fu > w0 - m && fu < w1 + m && fz > z0 - m - 0.06 && fz <= z0 - m) return s.trim;  // sill
   return wall;
+}
+
+cv::Vec3f ShadeFacade(const World& w, const Building& b, double u, double z, int face) {
+  return ShadeFacade(MakeFacadeStyle(w, b, face), u, z);
 }
 
 cv::Mat RasterizeGround(const World& w, double min_east, double max_north, double gsd, int width,

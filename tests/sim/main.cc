@@ -50,11 +50,12 @@ class Overrides {
   std::vector<std::function<void()>> apply_;
 };
 
-int RunWorld(const WorldOptions& options, const std::string& out) {
+int RunWorld(const WorldOptions& options, const std::string& out,
+             const geoloc::sim::WorldWriteOptions& write) {
   const auto t0 = std::chrono::steady_clock::now();
   auto world = geoloc::sim::GenerateWorld(options);
   if (!world.ok()) return geoloc::cli::Fail(std::cerr, kProgram, world.status());
-  const absl::Status s = geoloc::sim::WriteWorld(*world, out, {});
+  const absl::Status s = geoloc::sim::WriteWorld(*world, out, write);
   if (!s.ok()) return geoloc::cli::Fail(std::cerr, kProgram, s);
   std::printf("world %s: %zu buildings, %zu vehicles, %zu markers, %zu landmarks in %.1f s\n",
               out.c_str(), world->buildings.size(), world->vehicles.size(),
@@ -104,6 +105,11 @@ int main(int argc, char** argv) {
   world_cmd->add_option("--reference-removed", world.reference_vehicles_removed,
                         "Fraction of parked cars absent at reference time")
       ->capture_default_str();
+  geoloc::sim::WorldWriteOptions world_write;
+  world_cmd->add_option("--threads", world_write.threads,
+                        "Street views rendered in parallel (0 = all cores; same bytes for any count)")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 256));
 
   FlightOptions flight;
   Overrides overrides;
@@ -176,7 +182,7 @@ int main(int argc, char** argv) {
     if (absl::Status s = world.Validate(); !s.ok()) {
       return geoloc::cli::UsageError(std::cerr, kProgram, s.message());
     }
-    return RunWorld(world, world_out);
+    return RunWorld(world, world_out, world_write);
   }
 
   geoloc::sim::ApplyProfileDefaults(&flight);

@@ -2,6 +2,8 @@
 #include "tests/sim/renderer.h"
 
 #include <algorithm>
+#include <cmath>
+#include <cstdint>
 #include <thread>
 
 namespace geoloc::sim {
@@ -22,6 +24,12 @@ Renderer::Renderer(const CameraModel& camera, const RenderOptions& options)
       }
     }
   }
+  if (options_.adaptive) {
+    centre_rays_.resize(static_cast<size_t>(camera.width) * camera.height);
+    for (int v = 0; v < camera.height; ++v)
+      for (int u = 0; u < camera.width; ++u)
+        centre_rays_[static_cast<size_t>(v) * camera.width + u] = camera.PixelRay(u, v).normalized();
+  }
 }
 
 cv::Mat Renderer::Render(const Scene& scene, const Rigid3d& enu_from_cam) const {
@@ -33,6 +41,69 @@ cv::Mat Renderer::Render(const Scene& scene, const Rigid3d& enu_from_cam) const 
   int threads = options_.threads > 0 ? options_.threads
                                      : static_cast<int>(std::thread::hardware_concurrency());
   threads = std::clamp(threads, 1, 64);
+  if (options_.adaptive) {
+    // Pass 1: the pixel centres (colour and surface id); pass 2: full supersampling where a
+    // pixel differs from a 4-neighbour. Each pass is a pure function of pass 1: deterministic.
+    cv::Mat centre(h, w, CV_32FC3);
+    std::vector<int64_t> surface(static_cast<size_t>(w) * h);
+    auto first = [&](int t) {
+      for (int v = t; v < h; v += threads) {
+        cv::Vec3f* row = centre.ptr<cv::Vec3f>(v);
+        for (int u = 0; u < w; ++u) {
+          const Eigen::Vector3d d = r * centre_rays_[static_cast<size_t>(v) * w + u];
+          const RayHit hit = scene.CastRay(o, d, options_.max_distance_m);
+          row[u] = scene.Shade(hit, d, hit.t * pixel_angle * s);
+          surface[static_cast<size_t>(v) * w + u] =
+              (static_cast<int64_t>(hit.kind) << 40) ^ (static_cast<int64_t>(hit.index + 1) << 4) ^ (hit.face + 1);
+        }
+      }
+    };
+    auto second = [&](int t) {
+      const float c = options_.adaptive_contrast;
+      for (int v = t; v < h; v += threads) {
+        cv::Vec3b* row = out.ptr<cv::Vec3b>(v);
+        for (int u = 0; u < w; ++u) {
+          const size_t i = static_cast<size_t>(v) * w + u;
+          const cv::Vec3f& p = centre.at<cv::Vec3f>(v, u);
+          bool edge = false;
+          const int nu[4] = {u - 1, u + 1, u, u}, nv[4] = {v, v, v - 1, v + 1};
+          for (int n = 0; n < 4 && !edge; ++n) {
+            if (nu[n] < 0 || nv[n] < 0 || nu[n] >= w || nv[n] >= h) continue;
+            const size_t j = static_cast<size_t>(nv[n]) * w + nu[n];
+            const cv::Vec3f& q = centre.at<cv::Vec3f>(nv[n], nu[n]);
+            edge = surface[j] != surface[i] || std::abs(p[0] - q[0]) > c ||
+                   std::abs(p[1] - q[1]) > c || std::abs(p[2] - q[2]) > c;
+          }
+          cv::Vec3f sum = p;
+          if (edge) {
+            sum = cv::Vec3f(0, 0, 0);
+            const size_t base = i * s * s;
+            for (int k = 0; k < s * s; ++k) {
+              const Eigen::Vector3d d = r * rays_[base + k];
+              const RayHit hit = scene.CastRay(o, d, options_.max_distance_m);
+              sum += scene.Shade(hit, d, hit.t * pixel_angle);
+            }
+            sum *= 1.0f / (s * s);
+          }
+          row[u] = cv::Vec3b(cv::saturate_cast<uchar>(sum[0]), cv::saturate_cast<uchar>(sum[1]),
+                             cv::saturate_cast<uchar>(sum[2]));
+        }
+      }
+    };
+    {
+      std::vector<std::thread> pool;
+      for (int t = 1; t < threads; ++t) pool.emplace_back(first, t);
+      first(0);
+      for (auto& th : pool) th.join();
+    }
+    {
+      std::vector<std::thread> pool;
+      for (int t = 1; t < threads; ++t) pool.emplace_back(second, t);
+      second(0);
+      for (auto& th : pool) th.join();
+    }
+    return out;
+  }
   auto work = [&](int t) {
     for (int v = t; v < h; v += threads) {
       cv::Vec3b* row = out.ptr<cv::Vec3b>(v);

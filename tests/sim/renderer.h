@@ -18,6 +18,12 @@ struct RenderOptions {
   int supersample = 2;           // samples per pixel along each axis
   double max_distance_m = 2500;  // rays beyond this see the sky
   int threads = 0;               // 0 = hardware concurrency
+  // Adaptive anti-aliasing: one ray through each pixel centre first, then the full
+  // supersample x supersample rays only where a pixel differs from a 4-neighbour (another
+  // surface, or a colour step above adaptive_contrast levels): edges and texture detail keep
+  // their anti-aliasing, flat areas cost one ray. Off = every pixel supersampled.
+  bool adaptive = false;
+  float adaptive_contrast = 12;
 };
 
 class Renderer {
@@ -31,6 +37,7 @@ class Renderer {
   CameraModel camera_;
   RenderOptions options_;
   std::vector<Eigen::Vector3d> rays_;  // unit rays in camera coordinates, subsample order
+  std::vector<Eigen::Vector3d> centre_rays_;  // adaptive: one per pixel centre
 };
 
 }  // namespace geoloc::sim

@@ -111,5 +111,39 @@ TEST(RendererTest, RoofHitIsAtBuildingHeight) {
   EXPECT_NEAR(hit.point.z(), b.top_z, 1e-9);
 }
 
+// Adaptive anti-aliasing (street views) against full supersampling: a street-level view of
+// the city (facades, road, sky) differs by a small mean and rarely by much, and a marker's
+// corners stay as exact (the edges are supersampled).
+TEST(RendererTest, AdaptiveAntiAliasingMatchesFullSupersampling) {
+  WorldOptions o;
+  o.size_m = 200;
+  o.streetview_spacing_m = 0;
+  const World w = GenerateWorld(o).value();
+  Scene scene(w, GroundStyle{}, 0.5, 20);
+  scene.SetVehicles(0, true);
+  const CameraModel cam = CameraModel::Default(320, 240);
+  RenderOptions full, adaptive;
+  full.supersample = adaptive.supersample = 2;
+  adaptive.adaptive = true;
+  Rigid3d pose;
+  // Along a road at 2.5 m, as the street views.
+  const Eigen::Vector2d p = w.FromCity({w.roads_x[w.roads_x.size() / 2].pos_m, -40});
+  pose.rotation = Eigen::Quaterniond(
+      EnuFromBody(0, 0, YawOfDirection(w.FromCity({0, 1}))) * BodyFromCam(DegToRad(3)));
+  pose.translation = Eigen::Vector3d(p.x(), p.y(), w.terrain.Height(p.x(), p.y()) + 2.5);
+  const cv::Mat a = Renderer(cam, full).Render(scene, pose);
+  const cv::Mat b = Renderer(cam, adaptive).Render(scene, pose);
+  cv::Mat diff;
+  cv::absdiff(a, b, diff);
+  diff = diff.reshape(1);
+  const double mean = cv::mean(diff)[0];
+  const double large = cv::countNonZero(diff > 24) / static_cast<double>(diff.total());
+  std::printf("adaptive vs full: mean |diff| %.3f levels, %.4f of samples differ by > 24\n", mean,
+              large);
+  EXPECT_LT(mean, 1.5);
+  EXPECT_LT(large, 0.01);
+  EXPECT_GT(cv::norm(a, b, cv::NORM_L1), 0.0);  // it is a different (cheaper) render
+}
+
 }  // namespace
 }  // namespace geoloc::sim

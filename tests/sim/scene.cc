@@ -69,6 +69,7 @@ Scene::Scene(const World& world, const GroundStyle& style, double gsd_m, double 
     box.index = static_cast<int>(i);
     statics_.push_back(box);
     Insert(box, static_cast<int>(statics_.size()) - 1, false);
+    for (int face = 0; face < 4; ++face) facades_.push_back(MakeFacadeStyle(world, b, face));
     max_top_ = std::max(max_top_, b.top_z);
   }
   const cv::Ptr<cv::aruco::Dictionary> dict = cv::aruco::getPredefinedDictionary(cv::aruco::DICT_4X4_50);
@@ -285,7 +286,8 @@ cv::Vec3f Scene::Shade(const RayHit& hit, const Eigen::Vector3d& d, double footp
       } else {
         const Building& b = w.buildings[hit.index];
         const double ground = b.top_z - b.height_m;
-        col = ShadeFacade(w, b, hit.u, p.z() - ground, hit.face);
+        col = ShadeFacade(facades_[4 * static_cast<size_t>(hit.index) + std::clamp(hit.face, 0, 3)],
+                          hit.u, p.z() - ground);
         const SceneBox& box = statics_[hit.index];
         Eigen::Vector3d n;
         const double sgn = hit.face % 2 == 0 ? -1 : 1;

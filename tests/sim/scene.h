@@ -72,6 +72,7 @@ class Scene {
   double ground_min_east_, ground_max_north_, gsd_;
   std::vector<SceneBox> statics_, vehicles_;
   std::vector<cv::Mat> marker_bits_;  // 6x6 CV_8U per marker
+  std::vector<FacadeStyle> facades_;  // 4 per building (faces 0..3)
   double grid_min_, cell_m_ = 8;
   int grid_n_ = 0;
   std::vector<Cell> cells_;

@@ -68,7 +68,10 @@ int Main(int argc, char** argv) {
   std::string world_dir, flight_dir, map_path, out_dir;
   double prior_sigma = 0, overlap_threshold = 0.1;
   int max_frames = 1 << 30, seed = 1;
-  bool no_attitude = false, all_surfaces = false;
+  bool no_attitude = false, all_surfaces = false, no_early_exit = false;
+  int candidates = 0, knn = 0, min_inliers = 0;
+  double fine_ratio = 0, vote_ratio = 0;
+  bool fine_search = false, split_votes = false;
   app.add_option("--world", world_dir, "geoloc-sim world directory WDIR")->required();
   app.add_option("--flight", flight_dir, "geoloc-sim flight directory FDIR")->required();
   app.add_option("--map", map_path, "Map with the world's street views imported")->required();
@@ -85,6 +88,22 @@ int Main(int argc, char** argv) {
   app.add_flag("--no-attitude", no_attitude, "No attitude prior (all of seed 000's views)");
   app.add_flag("--all-surfaces", all_surfaces,
                "Ground truth over every scene point (road, roofs), not only building facades");
+  app.add_option("--candidates", candidates,
+                 "Top-c candidates verified (0 = the server's default); for diagnosis")
+      ->check(CLI::Range(0, 200));
+  app.add_flag("--no-early-exit", no_early_exit,
+               "Verify every candidate (their inliers are reported; the answer is the same)");
+  app.add_option("--knn", knn, "Neighbours per query feature in the voting (0 = default)")
+      ->check(CLI::Range(0, 50));
+  app.add_option("--vote-ratio", vote_ratio, "Voting ratio (0 = default)")->check(CLI::Range(0.0, 1.0));
+  app.add_option("--fine-ratio", fine_ratio, "Fine-matching ratio test (0 = default)")
+      ->check(CLI::Range(0.0, 1.0));
+  app.add_option("--min-inliers", min_inliers, "Recognizer min_inliers (0 = default)")
+      ->check(CLI::Range(0, 1000));
+  app.add_flag("--fine-search", fine_search,
+               "Fine matches by a search in each candidate's own index (not from the votes)");
+  app.add_flag("--split-votes", split_votes,
+               "Each query feature splits one vote among the images it votes for");
   cli::AddVersionFlags(app);
   if (std::optional<int> code =
           cli::Parse(app, std::vector<std::string>(argv + 1, argv + argc), std::cout, std::cerr)) {
@@ -189,7 +208,15 @@ int Main(int argc, char** argv) {
     }
   }
   // Recognition with the server's options.
-  const StreetViewEngineOptions engine_options;
+  StreetViewEngineOptions engine_options;
+  if (candidates > 0) engine_options.recognizer.candidates = candidates;
+  if (no_early_exit) engine_options.recognizer.early_exit = false;
+  if (knn > 0) engine_options.recognizer.knn = knn;
+  if (vote_ratio > 0) engine_options.recognizer.vote_ratio = vote_ratio;
+  if (fine_ratio > 0) engine_options.recognizer.fine_match.ratio = fine_ratio;
+  if (min_inliers > 0) engine_options.recognizer.min_inliers = min_inliers;
+  if (fine_search) engine_options.recognizer.fine_match_from_votes = false;
+  if (split_votes) engine_options.recognizer.split_votes = true;
   StoreStreetViewSource source(db->get(), frame, engine_options.max_street_views);
   absl::StatusOr<std::unique_ptr<streetview::PlaceRecognizer>> recognizer =
       streetview::PlaceRecognizer::CreateFromSource(&source, engine_options.recognizer);
@@ -201,6 +228,12 @@ int Main(int argc, char** argv) {
     int inliers = 0;
     bool found = false;
     double ms = 0;
+    int votes = 0;
+    // Diagnosis: the correct candidates among the top-c (overlap >= --overlap).
+    int correct_rank = -1;    // rank by votes (0 = most votes) of the first correct candidate
+    int correct_votes = 0, correct_matches = 0, correct_inliers = 0;  // of that candidate
+    int best_correct_inliers = 0;  // most inliers of any correct candidate
+    int query_features = 0;
   };
   std::vector<Answer> answers(keyframes.size());
   std::vector<double> latencies;
@@ -231,6 +264,24 @@ int Main(int argc, char** argv) {
     answers[i].ms =
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     if (i > 0) latencies.push_back(answers[i].ms);  // the first builds the index
+    answers[i].query_features = rec->query_features;
+    {
+      std::vector<const streetview::PlaceCandidate*> by_votes;
+      for (const auto& c : rec->candidates) by_votes.push_back(&c);
+      std::stable_sort(by_votes.begin(), by_votes.end(),
+                       [](const auto* a, const auto* b) { return a->votes > b->votes; });
+      for (size_t r = 0; r < by_votes.size(); ++r) {
+        const auto it = view_index.find(by_votes[r]->id);
+        if (it == view_index.end() || overlap[i][it->second] < overlap_threshold) continue;
+        answers[i].best_correct_inliers = std::max(answers[i].best_correct_inliers, by_votes[r]->inliers);
+        if (answers[i].correct_rank >= 0) continue;
+        answers[i].correct_rank = static_cast<int>(r);
+        answers[i].correct_votes = by_votes[r]->votes;
+        answers[i].correct_matches = by_votes[r]->matches;
+        answers[i].correct_inliers = by_votes[r]->inliers;
+      }
+      if (!rec->candidates.empty()) answers[i].votes = rec->candidates.front().votes;
+    }
     if (!rec->candidates.empty() && rec->candidates.front().inliers > 0) {
       answers[i].view = static_cast<int>(view_index.at(rec->candidates.front().id));
       answers[i].inliers = rec->candidates.front().inliers;
@@ -245,7 +296,9 @@ int Main(int argc, char** argv) {
   std::ofstream possible_csv(out_dir + "/place_recognition.csv");
   std::ofstream all_csv(out_dir + "/place_recognition_all.csv");
   possible_csv << "seq,reference,score,correct\n";
-  all_csv << "seq,reference,score,correct,found,possible,best_overlap,answer_overlap,best_view,ms\n";
+  all_csv << "seq,reference,score,correct,found,possible,best_overlap,answer_overlap,best_view,ms,"
+             "answer_votes,answer_dist_m,best_view_dist_m,correct_rank,correct_votes,"
+             "correct_matches,correct_inliers,best_correct_inliers,query_features\n";
   std::vector<eval::PlaceRecognitionRow> possible_rows, all_rows;
   int possible = 0, found_correct = 0, found_wrong = 0;
   for (size_t i = 0; i < keyframes.size(); ++i) {
@@ -266,10 +319,34 @@ int Main(int argc, char** argv) {
       possible_csv << absl::StrFormat("%d,%s,%d,%d\n", row.seq, row.reference, a.inliers,
                                       row.correct ? 1 : 0);
     }
-    all_csv << absl::StrFormat("%d,%s,%d,%d,%d,%d,%.3f,%.3f,%s,%.1f\n", row.seq, row.reference,
-                               a.inliers, row.correct ? 1 : 0, a.found ? 1 : 0, has_match ? 1 : 0,
-                               *best, answer_overlap, views[best - overlap[i].begin()].name, a.ms);
+    const View& best_view = views[best - overlap[i].begin()];
+    const double answer_dist =
+        a.view >= 0 ? (views[a.view].centre - keyframes[i].centre).head<2>().norm() : -1.0;
+    all_csv << absl::StrFormat("%d,%s,%d,%d,%d,%d,%.3f,%.3f,%s,%.1f,%d,%.1f,%.1f,%d,%d,%d,%d,%d,%d\n",
+                               row.seq, row.reference, a.inliers, row.correct ? 1 : 0,
+                               a.found ? 1 : 0, has_match ? 1 : 0, *best, answer_overlap,
+                               best_view.name, a.ms, a.votes, answer_dist,
+                               (best_view.centre - keyframes[i].centre).head<2>().norm(),
+                               a.correct_rank, a.correct_votes, a.correct_matches,
+                               a.correct_inliers, a.best_correct_inliers, a.query_features);
   }
+  // Diagnosis over the keyframes with a possible match: is a correct street view among the
+  // top-c of the voting, does it get verified inliers, does it reach min_inliers?
+  int in_top_c = 0, top_voted_correct = 0, correct_with_inliers = 0, correct_at_min = 0;
+  for (size_t i = 0; i < keyframes.size(); ++i) {
+    if (*std::max_element(overlap[i].begin(), overlap[i].end()) < overlap_threshold) continue;
+    const Answer& a = answers[i];
+    in_top_c += a.correct_rank >= 0;
+    top_voted_correct += a.correct_rank == 0;
+    correct_with_inliers += a.best_correct_inliers > 0;
+    correct_at_min += a.best_correct_inliers >= engine_options.recognizer.min_inliers;
+  }
+  std::printf(
+      "diagnosis (keyframes with a possible match): a correct view in the top-%d of the voting "
+      "%d, the most-voted view correct %d, a correct candidate with >= 1 verified inlier %d, "
+      "with >= min_inliers %d\n",
+      engine_options.recognizer.candidates, in_top_c, top_voted_correct, correct_with_inliers,
+      correct_at_min);
   const eval::PlaceRecognitionMetrics m = eval::EvaluatePlaceRecognition(possible_rows);
   const eval::PlaceRecognitionMetrics m_all = eval::EvaluatePlaceRecognition(all_rows);
   // Over the possible matches, the answers of keyframes without one counted as false positives.
@@ -301,7 +378,13 @@ int Main(int argc, char** argv) {
                     {"threshold_false_positives_counted", m_all.threshold_at_full_precision},
                     {"found_correct", found_correct},
                     {"found_wrong", found_wrong},
-                    {"median_latency_ms", median_ms}};
+                    {"median_latency_ms", median_ms},
+                    {"candidates", engine_options.recognizer.candidates},
+                    {"diagnosis",
+                     {{"correct_in_top_c", in_top_c},
+                      {"most_voted_correct", top_voted_correct},
+                      {"correct_candidate_with_inliers", correct_with_inliers},
+                      {"correct_candidate_at_min_inliers", correct_at_min}}}};
     std::ofstream(out_dir + "/metrics.json") << j.dump(2) << "\n";
   }
   // Confusion picture: rows = keyframes, columns = street views.

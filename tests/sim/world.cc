@@ -69,13 +69,31 @@ void Vehicle::PoseAt(double t_s, Eigen::Vector2d* xy, double* yaw_rad) const {
   *yaw_rad = std::atan2(dir.y(), dir.x());
 }
 
+namespace {
+
+// cos / sin of the city rotation, memoised per thread (ToCity / FromCity run per shaded sample).
+void CosSin(double angle, double* c, double* s) {
+  thread_local double last = 0, last_c = 1, last_s = 0;
+  if (angle != last) {
+    last = angle;
+    last_c = std::cos(angle);
+    last_s = std::sin(angle);
+  }
+  *c = last_c;
+  *s = last_s;
+}
+
+}  // namespace
+
 Eigen::Vector2d World::ToCity(const Eigen::Vector2d& p) const {
-  const double c = std::cos(city_rotation_rad), s = std::sin(city_rotation_rad);
+  double c, s;
+  CosSin(city_rotation_rad, &c, &s);
   return {c * p.x() + s * p.y(), -s * p.x() + c * p.y()};
 }
 
 Eigen::Vector2d World::FromCity(const Eigen::Vector2d& p) const {
-  const double c = std::cos(city_rotation_rad), s = std::sin(city_rotation_rad);
+  double c, s;
+  CosSin(city_rotation_rad, &c, &s);
   return {c * p.x() - s * p.y(), s * p.x() + c * p.y()};
 }
 

@@ -2,6 +2,8 @@
 #include "tests/sim/world_writer.h"
 
 #include <algorithm>
+#include <atomic>
+#include <mutex>
 #include <chrono>
 #include <cstdio>
 #include <cmath>
@@ -239,7 +241,7 @@ absl::Status WriteStreetView(const World& w, const fs::path& dir, const WorldWri
   cam.cy = 0.5 * cam.height - 0.5;
   RenderOptions ro;
   ro.supersample = o.supersample;
-  Renderer renderer(cam, ro);
+  ro.adaptive = o.adaptive_antialiasing;
   Rng rng(w.options.seed * 31 + 7);
   std::string csv = "name,latitude_deg,longitude_deg,height_m,qw,qx,qy,qz,fx,fy,cx,cy,width,height\n";
   // The views' poses first (the random draws in their fixed order), then the renders, with a
@@ -265,25 +267,54 @@ absl::Status WriteStreetView(const World& w, const fs::path& dir, const WorldWri
       }
     }
   }
+  // Render in parallel over views (each render single-threaded: no per-row fork/join, and the
+  // JPEG encoding overlaps the ray casting); every view is a pure function of its pose, and
+  // the CSV is assembled in view order, so the output does not depend on the thread count.
+  RenderOptions ro1 = ro;
+  ro1.threads = 1;
+  const Renderer single(cam, ro1);
+  int threads = o.threads > 0 ? o.threads : static_cast<int>(std::thread::hardware_concurrency());
+  threads = std::clamp(threads, 1, std::max(1, static_cast<int>(views.size())));
+  std::vector<std::string> lines(views.size());
+  std::vector<std::string> errors(views.size());
+  std::atomic<size_t> next{0};
+  std::mutex progress_mutex;
+  size_t done = 0;
   const auto begin = std::chrono::steady_clock::now();
   auto last_report = begin;
-  for (size_t i = 0; i < views.size(); ++i) {
-    const Rigid3d& enu_from_cam = views[i];
-    cv::Mat img = renderer.Render(scene, enu_from_cam);
-    const std::string name = absl::StrFormat("sv_%06d.jpg", i + 1);
-    cv::imwrite((dir / "streetview" / name).string(), img, {cv::IMWRITE_JPEG_QUALITY, o.jpeg_quality});
-    const GeodeticPoint g = w.frame.ToGeodetic(enu_from_cam.translation);
-    const Eigen::Quaterniond& q = enu_from_cam.rotation;
-    absl::StrAppendFormat(&csv, "%s,%.9f,%.9f,%.3f,%.9f,%.9f,%.9f,%.9f,%.4f,%.4f,%.4f,%.4f,%d,%d\n",
-                          name, g.latitude_deg, g.longitude_deg, g.height_m, q.w(), q.x(), q.y(),
-                          q.z(), cam.fx, cam.fy, cam.cx, cam.cy, cam.width, cam.height);
-    const auto now = std::chrono::steady_clock::now();
-    if (o.progress && (now - last_report > std::chrono::seconds(5) || i + 1 == views.size())) {
-      last_report = now;
-      const double elapsed = std::chrono::duration<double>(now - begin).count();
-      std::fprintf(stderr, "street views: %zu / %zu rendered, %.0f s, about %.0f s left\n", i + 1,
-                   views.size(), elapsed, elapsed / (i + 1) * (views.size() - i - 1));
+  auto work = [&] {
+    for (size_t i = next++; i < views.size(); i = next++) {
+      const Rigid3d& enu_from_cam = views[i];
+      const cv::Mat img = single.Render(scene, enu_from_cam);
+      const std::string name = absl::StrFormat("sv_%06d.jpg", i + 1);
+      const std::string path = (dir / "streetview" / name).string();
+      if (!cv::imwrite(path, img, {cv::IMWRITE_JPEG_QUALITY, o.jpeg_quality})) {
+        errors[i] = "cannot write " + path;
+      }
+      const GeodeticPoint g = w.frame.ToGeodetic(enu_from_cam.translation);
+      const Eigen::Quaterniond& q = enu_from_cam.rotation;
+      lines[i] = absl::StrFormat("%s,%.9f,%.9f,%.3f,%.9f,%.9f,%.9f,%.9f,%.4f,%.4f,%.4f,%.4f,%d,%d\n",
+                                 name, g.latitude_deg, g.longitude_deg, g.height_m, q.w(), q.x(),
+                                 q.y(), q.z(), cam.fx, cam.fy, cam.cx, cam.cy, cam.width, cam.height);
+      std::lock_guard<std::mutex> lock(progress_mutex);
+      ++done;
+      const auto now = std::chrono::steady_clock::now();
+      if (o.progress && (now - last_report > std::chrono::seconds(5) || done == views.size())) {
+        last_report = now;
+        const double elapsed = std::chrono::duration<double>(now - begin).count();
+        std::fprintf(stderr, "street views: %zu / %zu rendered (%d threads), %.0f s, about %.0f s left\n",
+                     done, views.size(), threads, elapsed,
+                     elapsed / done * (views.size() - done));
+      }
     }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < threads; ++t) pool.emplace_back(work);
+  work();
+  for (auto& th : pool) th.join();
+  for (size_t i = 0; i < views.size(); ++i) {
+    if (!errors[i].empty()) return absl::InternalError(errors[i]);
+    csv += lines[i];
   }
   return WriteText(dir / "streetview.csv", csv);
 }

@@ -19,7 +19,13 @@ struct WorldWriteOptions {
   int streetview_width = 640, streetview_height = 480;
   int jpeg_quality = 92;
   int supersample = 2;
+  // Street views: supersample only where a pixel differs from its neighbours (RenderOptions::
+  // adaptive; about 2x faster on a city); false = every pixel supersampled.
+  bool adaptive_antialiasing = true;
   bool progress = true;  // a progress line on stderr every 5 s while street views render
+  // Street views render in parallel, one view per thread (0 = hardware concurrency); the
+  // output is byte-identical whatever the count.
+  int threads = 0;
 };
 
 absl::Status WriteWorld(const World& world, const std::string& dir,

@@ -611,7 +611,7 @@ absl::StatusOr<PlaceRecognition> PlaceRecognizer::RecognizeFeatures(
   const cv::Mat q = MatchableDescriptors(query.descriptors, FeatureDetector::kSift,
                                          options_.root_sift);
   const int views = std::max<int>(1, static_cast<int>(query.views.size()));
-  std::unordered_map<int, std::vector<int>> histogram;  // view -> votes per query view
+  std::unordered_map<int, std::vector<double>> histogram;  // image -> votes per query view
   cv::Mat indices, dists;
   int knn = 0;
   if (cell.flann) {
@@ -630,25 +630,31 @@ absl::StatusOr<PlaceRecognition> PlaceRecognizer::RecognizeFeatures(
         const int image = cell.owner[row];
         if (!eligible[image] || std::find(seen.begin(), seen.end(), image) != seen.end()) continue;
         seen.push_back(image);
+      }
+      const double weight = options_.split_votes && !seen.empty() ? 1.0 / seen.size() : 1.0;
+      const int v = std::clamp(query.view[r], 0, views - 1);
+      for (int image : seen) {
         auto& bins = histogram[image];
-        if (bins.empty()) bins.assign(views, 0);
-        const int v = std::clamp(query.view[r], 0, views - 1);
-        ++bins[v];
+        if (bins.empty()) bins.assign(views, 0.0);
+        bins[v] += weight;
       }
     }
   }
   std::vector<std::pair<PlaceCandidate, int>> ranked;  // + the cell's view index
+  std::unordered_map<int64_t, double> score;  // id -> peak bin (unrounded)
   for (const auto& [image, bins] : histogram) {
     PlaceCandidate c;
     c.id = cell.views[image].id;
     c.position_enu = cell.views[image].position_enu;
     const auto peak = std::max_element(bins.begin(), bins.end());
-    c.votes = *peak;
+    c.votes = static_cast<int>(std::lround(*peak));
     c.peak_view = static_cast<int>(peak - bins.begin());
+    score[c.id] = *peak;
     ranked.emplace_back(std::move(c), image);
   }
-  std::sort(ranked.begin(), ranked.end(), [](const auto& a, const auto& b) {
-    return a.first.votes != b.first.votes ? a.first.votes > b.first.votes : a.first.id < b.first.id;
+  std::sort(ranked.begin(), ranked.end(), [&](const auto& a, const auto& b) {
+    const double sa = score.at(a.first.id), sb = score.at(b.first.id);
+    return sa != sb ? sa > sb : a.first.id < b.first.id;
   });
   if (ranked.size() > static_cast<size_t>(options_.candidates)) {
     ranked.resize(options_.candidates);

@@ -83,6 +83,10 @@ struct PlaceRecognizerOptions {
   int flann_checks = 32;  // leaves checked per query feature in the voting search
   int knn = 5;              // neighbours per query feature in the voting search
   double vote_ratio = 0.9;  // a neighbour votes when its distance <= vote_ratio * k-th's
+  // Each query feature splits one vote among the distinct images it votes for (1/n each), so a
+  // generic feature (road marks, repeated detail found in many images) weighs less than one
+  // that points at a single image; false: one full vote per image (seed 000's count).
+  bool split_votes = false;
   int candidates = 5;       // c: verified candidates from the histogram
   // Per candidate: ANN (each database image's own KD-forest, built on first use and kept) with
   // the ratio test; `mutual` keeps one match per database keypoint (the best), which also
@@ -137,7 +141,7 @@ struct PlaceRecognizerOptions {
 
 struct PlaceCandidate {
   int64_t id = 0;
-  int votes = 0;       // peak bin of the histogram
+  int votes = 0;       // peak bin of the histogram (split_votes: its weight, rounded)
   int peak_view = 0;   // the query view of that bin
   int matches = 0;     // fine matches before verification
   int inliers = 0;     // verified

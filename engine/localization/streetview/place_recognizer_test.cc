@@ -5,6 +5,7 @@
 
 #include <cstdio>
 #include <memory>
+#include <random>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -174,6 +175,82 @@ TEST_F(PlaceRecognizerTest, PlainBaselineFindsTheEasyCase) {
   ASSERT_TRUE(r.ok()) << r.status();
   EXPECT_EQ(r->best_id, 102);
   EXPECT_GE(r->best_inliers, 40);
+}
+
+// split_votes: a query whose features are half generic (the same detail in five database
+// images, e.g. road marks) and half distinctive (one image): counting one vote per image puts a
+// generic image first; splitting each feature's vote among the images it votes for puts the
+// distinctive one first.
+TEST(PlaceRecognizerVotingTest, SplitVotesFavourDistinctiveFeatures) {
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<int> byte(0, 120);
+  auto random_rows = [&](int n) {
+    cv::Mat m(n, 128, CV_8U);
+    for (int r = 0; r < n; ++r)
+      for (int c = 0; c < 128; ++c) m.at<uchar>(r, c) = static_cast<uchar>(byte(rng));
+    return m;
+  };
+  auto noisy = [&](const cv::Mat& m) {
+    cv::Mat out = m.clone();
+    std::uniform_int_distribution<int> d(-3, 3);
+    for (int r = 0; r < out.rows; ++r)
+      for (int c = 0; c < 128; ++c)
+        out.at<uchar>(r, c) = cv::saturate_cast<uchar>(out.at<uchar>(r, c) + d(rng));
+    return out;
+  };
+  auto features = [](const cv::Mat& rows) {
+    ViewFeatures f;
+    f.descriptors = rows;
+    f.views = {VirtualView{}};
+    for (int r = 0; r < rows.rows; ++r) {
+      f.keypoints.emplace_back(cv::Point2f(static_cast<float>(r % 40) * 10, static_cast<float>(r / 40) * 10), 4.f);
+      f.view.push_back(0);
+    }
+    return f;
+  };
+  const cv::Mat distinct = random_rows(30), generic = random_rows(60);
+  std::vector<StreetViewEntry> db;
+  StreetViewEntry one;
+  one.id = 1;
+  one.features = features(distinct);
+  db.push_back(one);
+  for (int i = 2; i <= 6; ++i) {
+    StreetViewEntry e;
+    e.id = i;
+    e.position_enu = cv::Point2d(10.0 * i, 0);
+    cv::Mat rows;
+    cv::vconcat(noisy(generic), random_rows(30), rows);
+    e.features = features(rows);
+    db.push_back(e);
+  }
+  cv::Mat query_rows;
+  cv::vconcat(noisy(distinct), noisy(generic), query_rows);
+  const ViewFeatures query = features(query_rows);
+  for (bool split : {false, true}) {
+    PlaceRecognizerOptions o;
+    o.split_votes = split;
+    o.candidates = 6;
+    o.early_exit = false;
+    auto r = PlaceRecognizer::Create(db, o);
+    ASSERT_TRUE(r.ok()) << r.status();
+    auto rec = (*r)->RecognizeFeatures(query, std::nullopt);
+    ASSERT_TRUE(rec.ok()) << rec.status();
+    ASSERT_EQ(rec->candidates.size(), 6u);
+    int votes_one = 0, votes_generic = 0;
+    for (const PlaceCandidate& c : rec->candidates) {
+      if (c.id == 1) votes_one = c.votes;
+      else votes_generic = std::max(votes_generic, c.votes);
+    }
+    // Counting: up to 60 votes for a generic image against 30; split: at most 60 / 5 = 12 plus
+    // the near-misses of the distinctive features.
+    EXPECT_GE(votes_one, 28) << split;
+    if (split) {
+      EXPECT_LT(votes_generic, 20);
+      EXPECT_GT(votes_one, votes_generic);
+    } else {
+      EXPECT_GT(votes_generic, votes_one);
+    }
+  }
 }
 
 }  // namespace
