@@ -92,6 +92,42 @@ set(GEOLOC_DATA_DIR "${geoloc_default_data_dir}" CACHE PATH
 set(GEOLOC_GTEST_SKIP_REGEX
   [=[\[  SKIPPED \] [0-9]+ tests?, listed below:[^[]*(\[  SKIPPED \][^[]*)*$]=])
 
+# Test sources build faster than the code they test needs to run: 137 gtest translation units
+# were 60 % of a fresh build's compile time (session 8: 1,332 of 2,239 CPU-seconds), and most of a
+# gtest file's time is the optimiser on its TEST bodies (-ftime-report: 68 % "opt and generate",
+# 22 % parsing). So test sources get GEOLOC_TEST_OPT_FLAGS (the libraries under test keep the build
+# type's -O2), and with GCC the gtest / gmock / standard headers are precompiled once
+# (geoloc_test_pch) and reused by every test target. Measured on 8 test files (CPU seconds, the
+# machine shared): -O2 75.7, -O1 63.6, -O1 + this PCH 58.1.
+set(GEOLOC_TEST_OPT_FLAGS "-O1" CACHE STRING
+  "Optimisation flags of test sources (added after the build type's; the libraries keep theirs)")
+option(GEOLOC_PCH "Precompile gtest, gmock and standard headers once for all test targets (GCC)" ON)
+
+function(geoloc_test_pch target)
+  if(NOT GEOLOC_PCH OR NOT CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    return()  # clang refuses a PCH built with other flags; the fuzz tree builds without it
+  endif()
+  if(NOT TARGET geoloc_test_pch)
+    set(src ${PROJECT_BINARY_DIR}/geoloc_test_pch.cc)
+    if(NOT EXISTS ${src})
+      file(WRITE ${src} "// Owner of the precompiled header every test target reuses.\n")
+    endif()
+    add_library(geoloc_test_pch OBJECT ${src})
+    # -pthread on the PCH and every test target alike: GCC refuses a PCH when _REENTRANT
+    # differs, and many tests get -pthread from their libraries (OpenCV, gRPC) anyway.
+    target_link_libraries(geoloc_test_pch PRIVATE GTest::gmock GTest::gtest)
+    target_compile_options(geoloc_test_pch PRIVATE ${GEOLOC_TEST_OPT_FLAGS} -pthread)
+    target_precompile_headers(geoloc_test_pch PRIVATE
+      <gmock/gmock.h> <gtest/gtest.h>
+      <algorithm> <array> <chrono> <cmath> <cstdint> <cstdio> <cstdlib> <cstring> <filesystem>
+      <fstream> <functional> <map> <memory> <mutex> <optional> <set> <sstream> <string>
+      <string_view> <thread> <tuple> <unordered_map> <utility> <vector>
+      <absl/status/status.h> <absl/status/statusor.h> <absl/strings/str_cat.h>
+      <absl/strings/str_format.h>)
+  endif()
+  target_precompile_headers(${target} REUSE_FROM geoloc_test_pch)
+endfunction()
+
 function(geoloc_add_test)
   if(NOT GEOLOC_BUILD_TESTS)
     return()
@@ -99,7 +135,10 @@ function(geoloc_add_test)
   cmake_parse_arguments(ARG "" "NAME" "SRCS;LINK_LIBS;LABELS;ENVIRONMENT" ${ARGN})
   string(REPLACE "/" "_" target "test_${ARG_NAME}")
   add_executable(${target} ${ARG_SRCS})
-  target_link_libraries(${target} PRIVATE ${ARG_LINK_LIBS} GTest::gmock GTest::gtest_main)
+  target_link_libraries(${target} PRIVATE ${ARG_LINK_LIBS} GTest::gmock GTest::gtest_main
+    Threads::Threads)
+  target_compile_options(${target} PRIVATE ${GEOLOC_TEST_OPT_FLAGS} -pthread)
+  geoloc_test_pch(${target})
   set_target_properties(${target} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
   add_test(NAME ${ARG_NAME} COMMAND ${target})
   set(labels ${ARG_LABELS})
