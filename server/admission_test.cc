@@ -132,5 +132,23 @@ TEST(AdmissionOptions, RefusesBadDeadlineAndIngestThreads) {
   EXPECT_FALSE(options.Validate().ok());
 }
 
+TEST(AdmissionOptions, ReservedLanesAndBackgroundNiceHaveBounds) {
+  AdmissionOptions options;
+  EXPECT_EQ(options.reserved_engine_lanes, 1);
+  EXPECT_EQ(options.background_nice, 10);
+  options.reserved_engine_lanes = -1;
+  EXPECT_FALSE(options.Validate().ok());
+  options.reserved_engine_lanes = 0;  // none kept: allowed
+  EXPECT_TRUE(options.Validate().ok());
+  options.background_nice = 20;  // beyond Linux's 19
+  const absl::Status status = options.Validate();
+  EXPECT_FALSE(status.ok());
+  EXPECT_NE(status.message().find("admission.background_nice"), std::string::npos) << status;
+  options.background_nice = -5;  // raising priority is not what this is for
+  EXPECT_FALSE(options.Validate().ok());
+  options.background_nice = 0;  // off
+  EXPECT_TRUE(options.Validate().ok());
+}
+
 }  // namespace
 }  // namespace geoloc

@@ -4,13 +4,20 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <cerrno>
 #include <chrono>
 #include <algorithm>
+#include <limits>
 #include <functional>
 #include <future>
 #include <mutex>
 #include <thread>
 #include <vector>
+
+#ifdef __linux__
+#include <sys/resource.h>
+#include <unistd.h>
+#endif
 
 namespace geoloc {
 namespace {
@@ -313,6 +320,225 @@ TEST(SerialQueue, HeavyTurnsCountAgainstThePoolLimit) {
   EXPECT_EQ(heavy_max.load(), 1);
   EXPECT_EQ(heavy_done.load(), 8);
 }
+
+
+// Counts how many of a group of tasks run at once (the largest figure in `most`).
+struct Concurrency {
+  std::atomic<int> now{0}, most{0}, done{0};
+  void Enter() {
+    const int n = ++now;
+    int seen = most.load();
+    while (n > seen && !most.compare_exchange_weak(seen, n)) {
+    }
+  }
+  void Leave() {
+    --now;
+    ++done;
+  }
+};
+
+TEST(ThreadPool, BackgroundHeavyTasksLeaveALaneForClassZero) {
+  // The server's layout with 2 workers: 3 threads, heavy limit 2, 1 lane reserved. Four long
+  // class-1 engine turns (replays / LocalizeFrame) hold at most one lane; a class-0 engine turn
+  // submitted after them starts at once, while they are all still blocked.
+  ThreadPool pool(3, 100);
+  pool.set_heavy_limit(2);
+  pool.set_heavy_reserved(1);
+  EXPECT_EQ(pool.background_heavy_limit(), 1u);
+  std::promise<void> gate;
+  std::shared_future<void> open = gate.get_future().share();
+  Concurrency background;
+  for (int i = 0; i < 4; ++i) {
+    ASSERT_TRUE(pool.SubmitAt(1, pool.virtual_now(), [&, open] {
+      background.Enter();
+      open.wait();
+      background.Leave();
+    }, /*bounded=*/true, /*heavy=*/true));
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  EXPECT_EQ(background.now.load(), 1);
+  EXPECT_EQ(pool.background_heavy_running(), 1u);
+  EXPECT_EQ(pool.heavy_backlog(1), 4u);  // 1 running + 3 queued
+  std::promise<int> honest_started;
+  ASSERT_TRUE(pool.SubmitAt(0, pool.virtual_now(),
+                            [&] { honest_started.set_value(background.done.load()); },
+                            /*bounded=*/true, /*heavy=*/true));
+  auto started = honest_started.get_future();
+  ASSERT_EQ(started.wait_for(std::chrono::seconds(5)), std::future_status::ready);
+  EXPECT_EQ(started.get(), 0);  // no background turn had finished
+  gate.set_value();
+  pool.WaitIdle();
+  EXPECT_EQ(background.done.load(), 4);
+  EXPECT_EQ(background.most.load(), 1);
+  EXPECT_EQ(pool.background_heavy_running(), 0u);
+}
+
+TEST(ThreadPool, WithoutAReserveBackgroundTurnsTakeEveryLane) {
+  // The same load with no reserve: the class-1 turns take both lanes and the class-0 engine
+  // turn waits until one of them ends (what the reserve prevents).
+  ThreadPool pool(3, 100);
+  pool.set_heavy_limit(2);
+  std::promise<void> gate;
+  std::shared_future<void> open = gate.get_future().share();
+  Concurrency background;
+  for (int i = 0; i < 2; ++i) {
+    ASSERT_TRUE(pool.SubmitAt(1, pool.virtual_now(), [&, open] {
+      background.Enter();
+      open.wait();
+      background.Leave();
+    }, /*bounded=*/true, /*heavy=*/true));
+  }
+  for (int i = 0; i < 500 && background.now.load() < 2; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  ASSERT_EQ(background.now.load(), 2);
+  std::atomic<int> done_when_honest_started{-1};
+  ASSERT_TRUE(pool.SubmitAt(0, pool.virtual_now(),
+                            [&] { done_when_honest_started = background.done.load(); },
+                            /*bounded=*/true, /*heavy=*/true));
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  EXPECT_EQ(background.now.load(), 2);
+  EXPECT_EQ(done_when_honest_started.load(), -1);  // both lanes held: it has not started
+  gate.set_value();
+  pool.WaitIdle();
+  EXPECT_GE(done_when_honest_started.load(), 1);
+  EXPECT_EQ(background.most.load(), 2);
+}
+
+TEST(ThreadPool, ReserveNeverLocksBackgroundWorkOut) {
+  // One lane and a reserve of one (worker_threads 1): background turns still run, one at a
+  // time; without a heavy limit there is no background bound.
+  ThreadPool pool(2, 100);
+  EXPECT_EQ(pool.background_heavy_limit(), std::numeric_limits<size_t>::max());
+  pool.set_heavy_limit(1);
+  pool.set_heavy_reserved(1);
+  EXPECT_EQ(pool.background_heavy_limit(), 1u);
+  pool.set_heavy_limit(4);
+  pool.set_heavy_reserved(1);
+  EXPECT_EQ(pool.background_heavy_limit(), 3u);
+  pool.set_heavy_limit(1);
+  Concurrency background;
+  for (int i = 0; i < 3; ++i) {
+    ASSERT_TRUE(pool.SubmitAt(1, pool.virtual_now(), [&] {
+      background.Enter();
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+      background.Leave();
+    }, /*bounded=*/true, /*heavy=*/true));
+  }
+  pool.WaitIdle();
+  EXPECT_EQ(background.done.load(), 3);
+  EXPECT_EQ(background.most.load(), 1);
+}
+
+TEST(ThreadPool, HeavyTurnStartsWhileLightTasksHoldTheLimit) {
+  // 3 threads, limit 2, two light tasks blocked (the limit's worth of running tasks): a third
+  // light task waits, but an engine turn starts on the free thread (light work does not hold
+  // an engine lane), and then the waiting light task may use the thread beyond the limit.
+  ThreadPool pool(3, 100);
+  pool.set_heavy_limit(2);
+  std::promise<void> gate;
+  std::shared_future<void> open = gate.get_future().share();
+  std::atomic<int> light_started{0};
+  for (int i = 0; i < 2; ++i) {
+    ASSERT_TRUE(pool.Submit([&, open] {
+      ++light_started;
+      open.wait();
+    }));
+  }
+  std::atomic<bool> third_light_ran{false};
+  ASSERT_TRUE(pool.Submit([&] { third_light_ran = true; }));
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  EXPECT_EQ(light_started.load(), 2);
+  EXPECT_FALSE(third_light_ran.load());
+  std::promise<void> heavy_gate;
+  std::shared_future<void> heavy_open = heavy_gate.get_future().share();
+  std::promise<void> heavy_started;
+  ASSERT_TRUE(pool.SubmitAt(0, pool.virtual_now(), [&, heavy_open] {
+    heavy_started.set_value();
+    heavy_open.wait();
+  }, /*bounded=*/true, /*heavy=*/true));
+  EXPECT_EQ(heavy_started.get_future().wait_for(std::chrono::seconds(5)),
+            std::future_status::ready);
+  heavy_gate.set_value();
+  gate.set_value();
+  pool.WaitIdle();
+  EXPECT_TRUE(third_light_ran.load());
+}
+
+TEST(SerialQueue, RealTimeTurnOvertakesBackgroundTurnsHoldingLanes) {
+  // Sessions' view: three replay sessions (class-1 engine turns, 30 ms each) and a real-time
+  // one (class 0) on the server's pool layout. The real-time turn submitted while the replays'
+  // turns run starts before the replays' turns are done and while at most one runs at a time.
+  ThreadPool pool(3, 100);
+  pool.set_heavy_limit(2);
+  pool.set_heavy_reserved(1);
+  Concurrency background;
+  std::vector<std::shared_ptr<SerialQueue>> replays;
+  for (int q = 0; q < 3; ++q) replays.push_back(SerialQueue::Create(&pool, /*bounded=*/false));
+  for (int i = 0; i < 4; ++i) {
+    for (auto& replay : replays) {
+      ASSERT_TRUE(replay->Submit([&] {
+        background.Enter();
+        std::this_thread::sleep_for(std::chrono::milliseconds(30));
+        background.Leave();
+      }, /*priority_class=*/1, /*heavy=*/true));
+    }
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  auto live = SerialQueue::Create(&pool, /*bounded=*/false);
+  std::promise<int> started;
+  const auto submitted = std::chrono::steady_clock::now();
+  ASSERT_TRUE(live->Submit([&] { started.set_value(background.done.load()); }, 0, true));
+  auto when = started.get_future();
+  ASSERT_EQ(when.wait_for(std::chrono::seconds(5)), std::future_status::ready);
+  const double waited_ms = std::chrono::duration<double, std::milli>(
+                               std::chrono::steady_clock::now() - submitted).count();
+  EXPECT_LE(when.get(), 1);     // at most the one replay turn running at submission ended
+  EXPECT_LT(waited_ms, 1000);   // not behind the 12 replay turns (360 ms on one lane)
+  pool.WaitIdle();
+  EXPECT_EQ(background.done.load(), 12);
+  EXPECT_EQ(background.most.load(), 1);
+}
+
+#ifdef __linux__
+int ThisThreadNice() {
+  errno = 0;
+  return getpriority(PRIO_PROCESS, static_cast<id_t>(gettid()));
+}
+
+TEST(ThreadPool, BackgroundHeavyTasksRunAtTheBackgroundNice) {
+  // One worker: a class-1 engine turn sees nice 10, the class-0 turn and a class-1 light task
+  // after it on the same thread see the worker's own nice again.
+  ThreadPool pool(1, 100);
+  pool.set_heavy_limit(1);
+  const int own = [&] {
+    std::promise<int> p;
+    pool.Submit([&] { p.set_value(ThisThreadNice()); });
+    return p.get_future().get();
+  }();
+  if (own >= 10 || !pool.set_background_nice(10)) {
+    GTEST_SKIP() << "this process cannot lower a thread's nice value back (needs CAP_SYS_NICE "
+                    "or RLIMIT_NICE >= 20, or it runs at nice >= 10 already): the background "
+                    "nice is off here";
+  }
+  EXPECT_EQ(pool.background_nice(), 10);
+  std::vector<int> seen;
+  std::mutex mutex;
+  auto record = [&] {
+    std::lock_guard<std::mutex> lock(mutex);
+    seen.push_back(ThisThreadNice());
+  };
+  ASSERT_TRUE(pool.SubmitAt(1, pool.virtual_now(), record, true, /*heavy=*/true));
+  pool.WaitIdle();
+  ASSERT_TRUE(pool.SubmitAt(0, pool.virtual_now(), record, true, /*heavy=*/true));
+  pool.WaitIdle();
+  ASSERT_TRUE(pool.SubmitAt(1, pool.virtual_now(), record, true, /*heavy=*/false));
+  pool.WaitIdle();
+  EXPECT_EQ(seen, (std::vector<int>{10, own, own}));
+  EXPECT_FALSE(pool.set_background_nice(25));  // out of range: refused, left off
+  EXPECT_EQ(pool.background_nice(), 0);
+}
+#endif
 
 }  // namespace
 }  // namespace geoloc
