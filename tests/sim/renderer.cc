@@ -41,6 +41,29 @@ cv::Mat Renderer::Render(const Scene& scene, const Rigid3d& enu_from_cam) const 
   int threads = options_.threads > 0 ? options_.threads
                                      : static_cast<int>(std::thread::hardware_concurrency());
   threads = std::clamp(threads, 1, 64);
+  // Rows t, t + threads, ... on thread t (each pixel a pure function of its rays).
+  auto for_rows = [&](auto&& row_pass) {
+    std::vector<std::thread> pool;
+    for (int t = 1; t < threads; ++t) pool.emplace_back(row_pass, t);
+    row_pass(0);
+    for (auto& th : pool) th.join();
+  };
+  // The mean of pixel (v, u)'s s x s supersamples.
+  auto supersampled = [&](int v, int u) {
+    cv::Vec3f sum(0, 0, 0);
+    const size_t base = (static_cast<size_t>(v) * w + u) * s * s;
+    for (int k = 0; k < s * s; ++k) {
+      const Eigen::Vector3d d = r * rays_[base + k];
+      const RayHit hit = scene.CastRay(o, d, options_.max_distance_m);
+      sum += scene.Shade(hit, d, hit.t * pixel_angle);
+    }
+    sum *= 1.0f / (s * s);
+    return sum;
+  };
+  auto to_pixel = [](const cv::Vec3f& c) {
+    return cv::Vec3b(cv::saturate_cast<uchar>(c[0]), cv::saturate_cast<uchar>(c[1]),
+                     cv::saturate_cast<uchar>(c[2]));
+  };
   if (options_.adaptive) {
     // Pass 1: the pixel centres (colour and surface id); pass 2: full supersampling where a
     // pixel differs from a 4-neighbour. Each pass is a pure function of pass 1: deterministic.
@@ -74,57 +97,20 @@ cv::Mat Renderer::Render(const Scene& scene, const Rigid3d& enu_from_cam) const 
             edge = surface[j] != surface[i] || std::abs(p[0] - q[0]) > c ||
                    std::abs(p[1] - q[1]) > c || std::abs(p[2] - q[2]) > c;
           }
-          cv::Vec3f sum = p;
-          if (edge) {
-            sum = cv::Vec3f(0, 0, 0);
-            const size_t base = i * s * s;
-            for (int k = 0; k < s * s; ++k) {
-              const Eigen::Vector3d d = r * rays_[base + k];
-              const RayHit hit = scene.CastRay(o, d, options_.max_distance_m);
-              sum += scene.Shade(hit, d, hit.t * pixel_angle);
-            }
-            sum *= 1.0f / (s * s);
-          }
-          row[u] = cv::Vec3b(cv::saturate_cast<uchar>(sum[0]), cv::saturate_cast<uchar>(sum[1]),
-                             cv::saturate_cast<uchar>(sum[2]));
+          row[u] = to_pixel(edge ? supersampled(v, u) : p);
         }
       }
     };
-    {
-      std::vector<std::thread> pool;
-      for (int t = 1; t < threads; ++t) pool.emplace_back(first, t);
-      first(0);
-      for (auto& th : pool) th.join();
-    }
-    {
-      std::vector<std::thread> pool;
-      for (int t = 1; t < threads; ++t) pool.emplace_back(second, t);
-      second(0);
-      for (auto& th : pool) th.join();
-    }
+    for_rows(first);
+    for_rows(second);
     return out;
   }
-  auto work = [&](int t) {
+  for_rows([&](int t) {
     for (int v = t; v < h; v += threads) {
       cv::Vec3b* row = out.ptr<cv::Vec3b>(v);
-      for (int u = 0; u < w; ++u) {
-        cv::Vec3f sum(0, 0, 0);
-        const size_t base = (static_cast<size_t>(v) * w + u) * s * s;
-        for (int k = 0; k < s * s; ++k) {
-          const Eigen::Vector3d d = r * rays_[base + k];
-          const RayHit hit = scene.CastRay(o, d, options_.max_distance_m);
-          sum += scene.Shade(hit, d, hit.t * pixel_angle);
-        }
-        sum *= 1.0f / (s * s);
-        row[u] = cv::Vec3b(cv::saturate_cast<uchar>(sum[0]), cv::saturate_cast<uchar>(sum[1]),
-                           cv::saturate_cast<uchar>(sum[2]));
-      }
+      for (int u = 0; u < w; ++u) row[u] = to_pixel(supersampled(v, u));
     }
-  };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) pool.emplace_back(work, t);
-  work(0);
-  for (auto& th : pool) th.join();
+  });
   return out;
 }
 
